@@ -1,0 +1,309 @@
+"""Scenario files: one validated schema for the offline runner and the ROS graph alike.
+
+A scenario names everything a run needs (vehicle, perturbation, current, reference, initial state,
+gains, step, integrator, duration, metrics window). Defaults live here, in the schema, and nowhere else.
+Every rejection is a :class:`ConfigError` naming the file, the key path, the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from uuv_common.errors import ConfigError
+from uuv_common.model import COEFFICIENT_NAMES, PERTURBED_NAMES
+
+__all__ = [
+    "ControllerConfig",
+    "CurrentConfig",
+    "LimitsConfig",
+    "ObserverConfig",
+    "PerturbationConfig",
+    "Scenario",
+    "SimConfig",
+    "load_scenario",
+    "load_yaml",
+    "scenario_from_dict",
+]
+
+Pos = Annotated[float, Field(gt=0)]
+NonNeg = Annotated[float, Field(ge=0)]
+Vec5 = Annotated[list[float], Field(min_length=5, max_length=5)]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+PosVec5 = Annotated[list[Pos], Field(min_length=5, max_length=5)]
+PosVec3 = Annotated[list[Pos], Field(min_length=3, max_length=3)]
+NonNegVec3 = Annotated[list[NonNeg], Field(min_length=3, max_length=3)]
+NonNegVec5 = Annotated[list[NonNeg], Field(min_length=5, max_length=5)]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class VehicleConfig(Strict):
+    """Nominal coefficients of eq. (4): inline, or from a parameter-set file (path relative to the scenario)."""
+
+    file: str | None = None
+    name: str = ""
+    provenance: str = ""
+    coefficients: dict[str, float] | None = None
+
+    @model_validator(mode="after")
+    def _one_source(self) -> VehicleConfig:
+        if self.coefficients is None:
+            raise ValueError("give the nominal coefficients, inline or through 'file'")
+        missing = [k for k in COEFFICIENT_NAMES if k not in self.coefficients]
+        unknown = [k for k in self.coefficients if k not in COEFFICIENT_NAMES]
+        if missing or unknown:
+            raise ValueError(f"coefficients: missing {missing}, unknown {unknown}; expected exactly {list(COEFFICIENT_NAMES)}")
+        for k, v in self.coefficients.items():
+            if not math.isfinite(v):
+                raise ValueError(f"coefficients.{k} = {v!r}: expected a finite number")
+            if k != "BGzW" and v <= 0:
+                raise ValueError(f"coefficients.{k} = {v!r}: expected a value > 0 (masses, inertias, drag)")
+        return self
+
+
+class PerturbationConfig(Strict):
+    """True plant = nominal x (1 + d): ``none``, a ``fixed`` draw, or a seeded ``uniform`` draw in [-bound, bound]."""
+
+    mode: Literal["none", "fixed", "uniform"] = "uniform"
+    bound: Annotated[float, Field(ge=0, lt=1)] = 0.2
+    delta: dict[str, float] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _check(self) -> PerturbationConfig:
+        unknown = [k for k in self.delta if k not in PERTURBED_NAMES]
+        if unknown:
+            raise ValueError(f"delta: unknown coefficients {unknown}; perturbable are {list(PERTURBED_NAMES)}")
+        if self.mode == "fixed" and not self.delta:
+            raise ValueError("mode 'fixed' needs a 'delta' mapping")
+        if self.mode != "fixed" and self.delta:
+            raise ValueError(f"'delta' is only read with mode 'fixed', not {self.mode!r}")
+        over = {k: v for k, v in self.delta.items() if abs(v) > self.bound}
+        if over:
+            raise ValueError(f"delta {over} exceeds the stated bound {self.bound}")
+        return self
+
+
+class CurrentConfig(Strict):
+    """Constant ocean current in {n}: speed V_c (m/s) and direction beta_c (deg), eq. (52)."""
+
+    speed: NonNeg = 0.0
+    direction_deg: float = 0.0
+
+
+class PolyTerm(Strict):
+    kind: Literal["poly"]
+    coeffs: Annotated[list[float], Field(min_length=1)]
+
+
+class SinTerm(Strict):
+    kind: Literal["sin"]
+    amplitude: float
+    omega: float
+    phase: float = 0.0
+
+
+Term = Annotated[PolyTerm | SinTerm, Field(discriminator="kind")]
+
+
+class HelixReference(Strict):
+    """The helix of eq. (53)."""
+
+    type: Literal["helix"]
+    radius: Pos = 100.0
+    omega: Pos = 0.01
+    climb: float = 0.1
+    z0: float = 0.6
+
+
+class LineReference(Strict):
+    type: Literal["line"]
+    start: Vec3
+    velocity: Vec3
+
+
+class CustomReference(Strict):
+    """Any smooth trajectory: each axis a sum of polynomial and sinusoid terms (exact derivatives)."""
+
+    type: Literal["custom"]
+    x: Annotated[list[Term], Field(min_length=1)]
+    y: Annotated[list[Term], Field(min_length=1)]
+    z: Annotated[list[Term], Field(min_length=1)]
+
+
+Reference = Annotated[HelixReference | LineReference | CustomReference, Field(discriminator="type")]
+
+
+class LimitsConfig(Strict):
+    """Feasibility (5) limits and the pitch guard of T(Theta)."""
+
+    min_turn_radius: Pos = 10.0
+    max_pitch_deg: Annotated[float, Field(gt=0, lt=90)] = 30.0
+    pitch_guard_deg: Annotated[float, Field(gt=0, lt=90)] = 85.0
+
+
+class InitialConfig(Strict):
+    eta: Vec5 = Field(default_factory=lambda: [-10.0, 100.0, 11.6, 0.0, 0.0])
+    nu: Vec5 = Field(default_factory=lambda: [0.0] * 5)
+
+    @field_validator("eta")
+    @classmethod
+    def _pitch(cls, v: list[float]) -> list[float]:
+        if abs(v[3]) >= math.pi / 2:
+            raise ValueError(f"initial pitch {v[3]!r} rad: expected |theta| < pi/2")
+        return v
+
+
+class ObserverConfig(Strict):
+    """Gains of (28): gamma1, eps0, eps1 (all > 0), low-pass time constant T0 (s) and initial conditions."""
+
+    gamma1: PosVec5
+    eps0: PosVec5
+    eps1: PosVec5
+    T0: PosVec5
+    nu_hat0: Vec5 = Field(default_factory=lambda: [0.0] * 5)
+    gamma2_hat0: NonNegVec5 = Field(default_factory=lambda: [0.0] * 5)
+
+
+class ControllerConfig(Strict):
+    """Gains of (32), (35), (39), (43), ordered (u, q, r). A, B, D >= 0; lambda, alpha, eta > 0."""
+
+    kx: Pos
+    ktheta: Pos
+    kpsi: Pos
+    A: NonNegVec3
+    B: NonNegVec3
+    D: NonNegVec3
+    lam: PosVec3 = Field(alias="lambda")
+    alpha: PosVec3
+    eta: PosVec3
+    uncertainty_bound: Annotated[float, Field(ge=0, lt=1)] = 0.2
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True)
+
+
+class SimConfig(Strict):
+    """Step (s), duration (s), integrators. The step must be a whole number of nanoseconds."""
+
+    dt: Pos = 0.01
+    duration: Pos = 1000.0
+    integrator: Literal["rk4", "euler"] = "rk4"
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 1
+    observer_integrator: Literal["rk4", "euler"] = "rk4"
+    observer_substeps: Annotated[int, Field(ge=1, le=1000)] = 1
+
+    @field_validator("dt")
+    @classmethod
+    def _whole_ns(cls, v: float) -> float:
+        ns = round(v * 1e9)
+        if ns < 1 or abs(ns - v * 1e9) > 1e-3:
+            raise ValueError(f"dt = {v!r} s: expected a whole number of nanoseconds >= 1 ns")
+        return v
+
+
+class MetricsConfig(Strict):
+    """Steady-state window [start, end] (s) for the metrics; end defaults to the end of the run."""
+
+    steady_state_start: NonNeg = 300.0
+    steady_state_end: Pos | None = None
+
+
+class Scenario(Strict):
+    """A complete, validated scenario."""
+
+    name: str
+    description: str = ""
+    seed: Annotated[int, Field(ge=0)] = 0
+    vehicle: VehicleConfig
+    perturbation: PerturbationConfig = Field(default_factory=PerturbationConfig)
+    current: CurrentConfig = Field(default_factory=CurrentConfig)
+    reference: Reference
+    limits: LimitsConfig = Field(default_factory=LimitsConfig)
+    initial: InitialConfig = Field(default_factory=InitialConfig)
+    observer: ObserverConfig
+    controller: ControllerConfig
+    sim: SimConfig = Field(default_factory=SimConfig)
+    metrics: MetricsConfig = Field(default_factory=MetricsConfig)
+
+    @property
+    def dt_ns(self) -> int:
+        return round(self.sim.dt * 1e9)
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.sim.duration / self.sim.dt))
+
+
+def load_yaml(path: Path) -> Any:
+    """Read a YAML file with ``yaml.safe_load``; wrap I/O and syntax errors (with their line) in ConfigError."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read file: {err.strerror or err}") from err
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(err, "problem", None) or str(err)
+        raise ConfigError(f"{path}: YAML syntax error{where}: {problem}") from err
+
+
+def _format_validation(source: str, err: ValidationError) -> str:
+    lines = [f"{source}: invalid scenario ({err.error_count()} problem(s))"]
+    for e in err.errors(include_url=False):
+        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in ("function-after",))) or "<root>"
+        value = e.get("input")
+        shown = repr(value) if not isinstance(value, dict) else "{...}"
+        if len(shown) > 80:
+            shown = shown[:77] + "..."
+        lines.append(f"  {loc} = {shown}: {e['msg']}")
+    return "\n".join(lines)
+
+
+def scenario_from_dict(data: Any, *, source: str = "<dict>", base_dir: Path | None = None) -> Scenario:
+    """Validate a mapping as a :class:`Scenario`; a ``vehicle.file`` is read relative to ``base_dir``."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: <root> = {type(data).__name__}: expected a mapping of scenario keys")
+    data = dict(data)
+    vehicle = data.get("vehicle")
+    if isinstance(vehicle, dict) and vehicle.get("file") is not None:
+        vpath = Path(vehicle["file"])
+        if not vpath.is_absolute() and base_dir is not None:
+            vpath = base_dir / vpath
+        vdata = load_yaml(vpath)
+        if not isinstance(vdata, dict):
+            raise ConfigError(f"{vpath}: <root>: expected a mapping with 'coefficients'")
+        extra = set(vdata) - {"name", "provenance", "coefficients"}
+        if extra:
+            raise ConfigError(f"{vpath}: unknown keys {sorted(extra)}: expected name, provenance, coefficients")
+        merged = {**vdata, **{k: v for k, v in vehicle.items() if k != "file"}, "file": str(vehicle["file"])}
+        try:
+            VehicleConfig.model_validate(merged)
+        except ValidationError as err:
+            raise ConfigError(_format_validation(str(vpath), err).replace("<root>", "coefficients")) from err
+        data["vehicle"] = merged
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_validation(source, err)) from err
+
+
+def load_scenario(path: str | Path, *, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Load and validate a scenario file. ``overrides`` maps dotted keys (``sim.duration``) to values."""
+    path = Path(path)
+    data = load_yaml(path)
+    if overrides and isinstance(data, dict):
+        for dotted, value in overrides.items():
+            node = data
+            *parents, leaf = dotted.split(".")
+            for key in parents:
+                node = node.setdefault(key, {})
+            node[leaf] = value
+    return scenario_from_dict(data, source=str(path), base_dir=path.parent)

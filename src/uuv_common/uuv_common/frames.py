@@ -1,0 +1,39 @@
+"""Frame conventions of the ROS contract (design section 4) and the pose <-> quaternion mapping.
+
+{n} is ``world_ned`` (north-east-down), {b} is ``base_link_frd`` (forward-right-down). The attitude of a
+5-DOF pose is roll = 0, pitch theta, yaw psi, composed ZYX. Every pose that crosses a topic is carried
+as a quaternion, so the offline runner passes attitudes through :func:`through_quaternion` too: that is
+what makes the offline numbers bit-identical to the graph's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["BODY_FRAME", "WORLD_FRAME", "euler_from_quaternion", "quaternion_from_euler", "through_quaternion"]
+
+WORLD_FRAME = "world_ned"
+BODY_FRAME = "base_link_frd"
+
+Array = NDArray[np.float64]
+
+
+def quaternion_from_euler(theta: float, psi: float) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w) of roll = 0, pitch theta, yaw psi (ZYX)."""
+    ct, st = np.cos(0.5 * theta), np.sin(0.5 * theta)
+    cp, sp = np.cos(0.5 * psi), np.sin(0.5 * psi)
+    return (float(-sp * st), float(cp * st), float(sp * ct), float(cp * ct))
+
+
+def euler_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, float]:
+    """(theta, psi) of a unit quaternion (x, y, z, w) in ZYX order; roll is discarded (5-DOF model)."""
+    s = 2.0 * (w * y - z * x)
+    theta = float(np.arcsin(min(1.0, max(-1.0, s))))
+    psi = float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+    return theta, psi
+
+
+def through_quaternion(theta: float, psi: float) -> tuple[float, float]:
+    """(theta, psi) after the encode/decode a topic applies (differs from the input by a few ulps)."""
+    return euler_from_quaternion(*quaternion_from_euler(theta, psi))
