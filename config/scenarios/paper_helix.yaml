@@ -30,15 +30,18 @@ observer:                        # printed values (section IV)
   T0: [0.04, 0.04, 0.04, 0.04, 0.04]
   nu_hat0: [0.0, 0.0, 0.0, 0.0, 0.0]
   gamma2_hat0: [0.0, 0.0, 0.0, 0.0, 0.0]
-controller:
+controller:                      # printed values except the shunting filter (35), see docs/reproduction.md
   kx: 0.6
   ktheta: 4.9
   kpsi: 3.9
-  A: [0.08, 0.08, 0.08]
-  B: [0.5, 0.5, 0.5]
-  D: [0.3, 0.3, 0.3]
-  lambda: [0.8, 0.7, 0.6]
-  alpha: [0.1, 0.12, 0.2]
+  # Printed A = 0.08, B = 0.5, "C" (= D) = 0.3 bound delta*_u to [-0.3, 0.5] m/s: the 1.005 m/s helix
+  # cannot be tracked. B_u - A_u = u_R makes the surge filter's steady-state gain 1 at the helix speed;
+  # A = B gives the q and r filters unit small-signal gain. Measured in docs/reproduction.md.
+  A: [1.0, 1.0, 1.0]     # (u, q, r)
+  B: [2.005, 1.0, 1.0]
+  D: [1.0, 1.0, 1.0]
+  lambda: [0.8, 0.7, 0.6]   # printed 'lambda_u = 0.6' the second time: read as lambda_r
+  alpha: [0.1, 0.12, 0.2]   # printed values (the text says alpha in (1, 2)); both measured
   eta: [0.1, 0.8, 0.5]
   uncertainty_bound: 0.2
 sim:

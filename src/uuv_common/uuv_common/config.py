@@ -59,7 +59,9 @@ class VehicleConfig(Strict):
         missing = [k for k in COEFFICIENT_NAMES if k not in self.coefficients]
         unknown = [k for k in self.coefficients if k not in COEFFICIENT_NAMES]
         if missing or unknown:
-            raise ValueError(f"coefficients: missing {missing}, unknown {unknown}; expected exactly {list(COEFFICIENT_NAMES)}")
+            raise ValueError(
+                f"coefficients: missing {missing}, unknown {unknown}; expected exactly {list(COEFFICIENT_NAMES)}"
+            )
         for k, v in self.coefficients.items():
             if not math.isfinite(v):
                 raise ValueError(f"coefficients.{k} = {v!r}: expected a finite number")
@@ -237,7 +239,7 @@ class Scenario(Strict):
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.sim.duration / self.sim.dt))
+        return round(self.sim.duration / self.sim.dt)
 
 
 def load_yaml(path: Path) -> Any:
@@ -255,10 +257,28 @@ def load_yaml(path: Path) -> Any:
         raise ConfigError(f"{path}: YAML syntax error{where}: {problem}") from err
 
 
+_UNION_TAGS = {"reference": ("helix", "line", "custom"), "term": ("poly", "sin")}
+
+
+def _user_path(loc: tuple[int | str, ...]) -> list[int | str]:
+    """The key path as the user wrote it: drop the union tags pydantic inserts (``reference.helix.climb``)."""
+    out: list[int | str] = []
+    for p in loc:
+        prev = out[-1] if out else None
+        if prev == "reference" and p in _UNION_TAGS["reference"]:
+            continue
+        if isinstance(prev, int) and p in _UNION_TAGS["term"]:
+            continue
+        if isinstance(p, str) and p.startswith("function-"):
+            continue
+        out.append(p)
+    return out
+
+
 def _format_validation(source: str, err: ValidationError) -> str:
     lines = [f"{source}: invalid scenario ({err.error_count()} problem(s))"]
     for e in err.errors(include_url=False):
-        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in ("function-after",))) or "<root>"
+        loc = ".".join(str(p) for p in _user_path(e["loc"])) or "<root>"
         value = e.get("input")
         shown = repr(value) if not isinstance(value, dict) else "{...}"
         if len(shown) > 80:

@@ -13,7 +13,8 @@ all call these: one definition, three users.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
+from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
@@ -23,12 +24,14 @@ __all__ = [
     "COEFFICIENT_NAMES",
     "PERTURBED_NAMES",
     "VehicleParams",
+    "body_to_ned",
     "coriolis",
     "current_body",
     "damping",
     "inverse_kinematics_matrix",
     "kinematics_matrix",
     "mass",
+    "ned_to_body",
     "restoring",
     "rotation",
     "tau_5dof",
@@ -73,8 +76,20 @@ class VehicleParams:
             if f.name in self.positive and value <= 0.0:
                 raise ValueError(f"VehicleParams.{f.name} = {value!r}: expected a value > 0")
 
+    @cached_property
+    def mass_diag(self) -> Array:
+        return np.array([self.m11, self.m22, self.m33, self.m55, self.m66])
+
+    @cached_property
+    def linear_drag(self) -> Array:
+        return np.array([self.Xu, self.Yv, self.Zw, self.Mq, self.Nr])
+
+    @cached_property
+    def quadratic_drag(self) -> Array:
+        return np.array([self.Xuu, self.Yvv, self.Zww, self.Mqq, self.Nrr])
+
     def as_dict(self) -> dict[str, float]:
-        return {k: float(v) for k, v in asdict(self).items()}
+        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
 
     def perturbed(self, delta: dict[str, float]) -> VehicleParams:
         """Return the true plant's coefficients: nominal x (1 + d) for each name in ``delta``."""
@@ -110,16 +125,44 @@ def kinematics_matrix(eta: Array) -> Array:
 
     T(Theta) = diag(1, 1/cos(theta)); the caller guards theta = +/-90 deg.
     """
-    J = np.zeros(eta.shape[:-1] + (5, 5))
+    J = np.zeros((*eta.shape[:-1], 5, 5))
     J[..., :3, :3] = rotation(eta)
     J[..., 3, 3] = 1.0
     J[..., 4, 4] = 1.0 / np.cos(eta[..., 3])
     return J
 
 
+def body_to_ned(eta: Array, nu: Array) -> Array:
+    """J(eta) nu of eq. (1), computed component-wise (no matrix is formed)."""
+    ct, st = np.cos(eta[..., 3]), np.sin(eta[..., 3])
+    cp, sp = np.cos(eta[..., 4]), np.sin(eta[..., 4])
+    u, v, w = nu[..., 0], nu[..., 1], nu[..., 2]
+    out = np.empty(nu.shape)
+    out[..., 0] = cp * ct * u - sp * v + cp * st * w
+    out[..., 1] = sp * ct * u + cp * v + sp * st * w
+    out[..., 2] = -st * u + ct * w
+    out[..., 3] = nu[..., 3]
+    out[..., 4] = nu[..., 4] / ct
+    return out
+
+
+def ned_to_body(eta: Array, y: Array) -> Array:
+    """J(eta)^-1 y = [R^T y_lin, y_q, cos(theta) y_r], computed component-wise."""
+    ct, st = np.cos(eta[..., 3]), np.sin(eta[..., 3])
+    cp, sp = np.cos(eta[..., 4]), np.sin(eta[..., 4])
+    y1, y2, y3 = y[..., 0], y[..., 1], y[..., 2]
+    out = np.empty(y.shape)
+    out[..., 0] = cp * ct * y1 + sp * ct * y2 - st * y3
+    out[..., 1] = -sp * y1 + cp * y2
+    out[..., 2] = cp * st * y1 + sp * st * y2 + ct * y3
+    out[..., 3] = y[..., 3]
+    out[..., 4] = ct * y[..., 4]
+    return out
+
+
 def inverse_kinematics_matrix(eta: Array) -> Array:
     """J(eta)^-1 = blockdiag(R^T, diag(1, cos(theta))) (R is orthonormal), shape ``(..., 5, 5)``."""
-    Jinv = np.zeros(eta.shape[:-1] + (5, 5))
+    Jinv = np.zeros((*eta.shape[:-1], 5, 5))
     Jinv[..., :3, :3] = np.swapaxes(rotation(eta), -1, -2)
     Jinv[..., 3, 3] = 1.0
     Jinv[..., 4, 4] = np.cos(eta[..., 3])
@@ -128,7 +171,7 @@ def inverse_kinematics_matrix(eta: Array) -> Array:
 
 def mass(p: VehicleParams) -> Array:
     """Diagonal of M = diag(m11, m22, m33, m55, m66) of eq. (4)/(15)."""
-    return np.array([p.m11, p.m22, p.m33, p.m55, p.m66])
+    return p.mass_diag
 
 
 def coriolis(nu: Array, p: VehicleParams) -> Array:
@@ -136,24 +179,19 @@ def coriolis(nu: Array, p: VehicleParams) -> Array:
 
     With current, eq. (51), pass the relative velocity ``[u_r, v_r, w_r, q, r]``.
     """
-    u, v, w, q, r = (nu[..., i] for i in range(5))
-    return np.stack(
-        [
-            p.m33 * w * q - p.m22 * v * r,
-            p.m11 * u * r,
-            -p.m11 * u * q,
-            (p.m11 - p.m33) * u * w,
-            (p.m22 - p.m11) * u * v,
-        ],
-        axis=-1,
-    )
+    u, v, w, q, r = nu[..., 0], nu[..., 1], nu[..., 2], nu[..., 3], nu[..., 4]
+    out = np.empty(nu.shape)
+    out[..., 0] = p.m33 * w * q - p.m22 * v * r
+    out[..., 1] = p.m11 * u * r
+    out[..., 2] = -p.m11 * u * q
+    out[..., 3] = (p.m11 - p.m33) * u * w
+    out[..., 4] = (p.m22 - p.m11) * u * v
+    return out
 
 
 def damping(nu: Array, p: VehicleParams) -> Array:
     """The drag force D(nu) nu of eq. (4): linear plus quadratic (|x| x) terms per DOF."""
-    lin = np.array([p.Xu, p.Yv, p.Zw, p.Mq, p.Nr])
-    quad = np.array([p.Xuu, p.Yvv, p.Zww, p.Mqq, p.Nrr])
-    return (lin + quad * np.abs(nu)) * nu
+    return (p.linear_drag + p.quadratic_drag * np.abs(nu)) * nu
 
 
 def restoring(eta: Array, p: VehicleParams) -> Array:
@@ -165,7 +203,7 @@ def restoring(eta: Array, p: VehicleParams) -> Array:
 
 def tau_5dof(tau: Array) -> Array:
     """Map the three actuated inputs [tau1, tau5, tau6] into the 5-DOF vector [tau1, 0, 0, tau5, tau6]."""
-    out = np.zeros(tau.shape[:-1] + (5,))
+    out = np.zeros((*tau.shape[:-1], 5))
     out[..., 0] = tau[..., 0]
     out[..., 3] = tau[..., 1]
     out[..., 4] = tau[..., 2]
@@ -174,8 +212,8 @@ def tau_5dof(tau: Array) -> Array:
 
 def current_body(eta: Array, current_n: Array) -> Array:
     """nu^b_c = R(Theta)^-1 nu^n_c of eq. (52), returned as a 5-vector [u_c, v_c, w_c, 0, 0]."""
-    R = rotation(eta)
-    vc = np.einsum("...ji,...j->...i", R, np.broadcast_to(current_n, eta.shape[:-1] + (3,)))
-    out = np.zeros(eta.shape[:-1] + (5,))
-    out[..., :3] = vc
+    y = np.zeros(eta.shape)
+    y[..., :3] = current_n
+    out = ned_to_body(eta, y)
+    out[..., 3:] = 0.0
     return out

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uuv_common.angles import wrap
-from uuv_common.model import VehicleParams, rotation
+from uuv_common.model import VehicleParams, ned_to_body
 
 __all__ = [
     "ControlOutput",
@@ -76,10 +76,11 @@ def sig(x: Array, alpha: Array) -> Array:
 
 def tracking_errors(eta: Array, ref: Array) -> Array:
     """[x_e, y_e, z_e, theta_e, psi_e]: body-frame position error (8)-(9) and wrapped attitude errors (11)."""
-    p_e_n = eta[..., :3] - ref[..., :3]
-    p_e_b = np.einsum("...ji,...j->...i", rotation(eta), p_e_n)
-    att = wrap(eta[..., 3:5] - ref[..., 3:5])
-    return np.concatenate([p_e_b, att], axis=-1)
+    e = np.zeros(eta.shape)
+    e[..., :3] = eta[..., :3] - ref[..., :3]
+    e = ned_to_body(eta, e)  # p^b_e = R^-1 p^n_e (9); the angle slots are overwritten below
+    e[..., 3:5] = wrap(eta[..., 3:5] - ref[..., 3:5])
+    return e
 
 
 def virtual_control(eta: Array, ref: Array, p: ControllerParams) -> tuple[Array, Array]:
@@ -104,7 +105,7 @@ def shunting_filter(delta_star: Array, delta: Array, A: Array, B: Array, D: Arra
 
 def initial_state(shape: tuple[int, ...] = ()) -> Array:
     """delta*(0) = 0 and I(0) = 0."""
-    return np.zeros(shape + (6,))
+    return np.zeros((*shape, 6))
 
 
 def control(x_c: Array, eta: Array, nu_hat: Array, f: Array, ref: Array, p: ControllerParams) -> ControlOutput:

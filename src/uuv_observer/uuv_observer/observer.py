@@ -23,11 +23,11 @@ from uuv_common.angles import wrap
 from uuv_common.integrators import Method, integrate
 from uuv_common.model import (
     VehicleParams,
+    body_to_ned,
     coriolis,
     damping,
-    inverse_kinematics_matrix,
-    kinematics_matrix,
     mass,
+    ned_to_body,
     restoring,
     tau_5dof,
 )
@@ -62,14 +62,14 @@ def initial_state(eta0: Array, *, nu_hat0: Array, gamma2_hat0: Array) -> Array:
 def injection(x_o: Array, eta: Array) -> Array:
     """f = J(eta)^-1 gamma2_hat sgn(J(eta)(nu_bar - nu_hat)) = the vector [f_u, f_v, f_w, f_q, f_r] of (29)."""
     gamma2_hat, z = x_o[..., 10:15], x_o[..., 15:20]
-    return np.einsum("...ij,...j->...i", inverse_kinematics_matrix(eta), gamma2_hat * np.sign(z))
+    return ned_to_body(eta, gamma2_hat * np.sign(z))
 
 
 def derivatives(t: float, x_o: Array, eta: Array, tau: Array, p: ObserverParams) -> Array:
     """Right-hand side of (28) with the low-pass injection and adaptive gains (see module docstring)."""
     eta_hat, nu_hat, gamma2_hat, z = x_o[..., :5], x_o[..., 5:10], x_o[..., 10:15], x_o[..., 15:20]
     s1 = p.gamma1 * np.sign(eta_error(eta, eta_hat))
-    eta_hat_dot = np.einsum("...ij,...j->...i", kinematics_matrix(eta), nu_hat) + s1
+    eta_hat_dot = body_to_ned(eta, nu_hat) + s1
     force = (
         -coriolis(nu_hat, p.vehicle)
         - damping(nu_hat, p.vehicle)

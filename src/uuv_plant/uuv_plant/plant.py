@@ -12,10 +12,10 @@ from uuv_common.integrators import Method, integrate
 from uuv_common.model import (
     PERTURBED_NAMES,
     VehicleParams,
+    body_to_ned,
     coriolis,
     current_body,
     damping,
-    kinematics_matrix,
     mass,
     restoring,
     tau_5dof,
@@ -48,7 +48,7 @@ def derivatives(t: float, x: Array, tau: Array, p: PlantParams) -> Array:
     """
     eta, nu = x[..., :5], x[..., 5:]
     nu_r = nu - current_body(eta, p.current_n)
-    eta_dot = np.einsum("...ij,...j->...i", kinematics_matrix(eta), nu)
+    eta_dot = body_to_ned(eta, nu)
     force = -coriolis(nu_r, p.vehicle) - damping(nu_r, p.vehicle) - restoring(eta, p.vehicle) + tau_5dof(tau)
     return np.concatenate([eta_dot, force / mass(p.vehicle)], axis=-1)
 

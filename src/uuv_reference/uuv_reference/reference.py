@@ -84,6 +84,7 @@ def check_feasible(
             return Feasibility(
                 False,
                 float(t),
-                f"climb slope {np.rad2deg(np.arctan(slope)):.2f} deg exceeds theta_max = {np.rad2deg(max_pitch):.2f} deg",
+                f"climb slope {np.rad2deg(np.arctan(slope)):.2f} deg exceeds "
+                f"theta_max = {np.rad2deg(max_pitch):.2f} deg",
             )
     return Feasibility(True)

@@ -64,7 +64,7 @@ def simulate(
             out = ctl.control(x_c, eta, nu_hat, f, ref, setup.controller)
             rec.t_ns[k] = t_ns
             rec.eta[k] = eta
-            rec.eta_true[k] = x[:5]
+            rec.eta_true[k] = eta  # ground truth carries the same quaternion-encoded attitude
             rec.nu_true[k] = x[5:]
             rec.ref[k] = ref
             rec.eta_hat[k] = eta_hat

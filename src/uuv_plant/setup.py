@@ -1,0 +1,32 @@
+"""uuv_plant: an ament_python ROS 2 package that is also an ordinary pip-installable package."""
+
+from setuptools import find_packages, setup
+
+package_name = "uuv_plant"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    description="Simulated underactuated UUV: a pure-numpy plant core and its rclpy node.",
+    maintainer="UUV SIL developers",
+    maintainer_email="dev@example.com",
+    license="Apache-2.0",
+    python_requires=">=3.11",
+    packages=find_packages(exclude=["test", "test.*"]),
+    package_data={package_name: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=[
+        "uuv_common",
+        "numpy>=2",
+    ],
+    zip_safe=False,
+    entry_points={
+        "console_scripts": [
+            # ROS node entry points go here once the node module exists (added by the node issue), e.g.
+            # "uuv_plant_node = uuv_plant.node:main",
+        ],
+    },
+)
