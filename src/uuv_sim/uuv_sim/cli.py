@@ -119,7 +119,7 @@ def run_sim(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     scenario = load_scenario(args.scenario, overrides=overrides)
     check_out(args.out, overwrite=args.overwrite)
-    setup = build_setup(scenario)
+    setup = build_setup(scenario, source=str(args.scenario))
     update, close = _progress(setup.n_steps, args.quiet)
     t0 = time.perf_counter()
     try:

@@ -8,10 +8,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uuv_common.config import Scenario
+from uuv_common.errors import ConfigError
 from uuv_common.model import VehicleParams
 from uuv_controller.controller import ControllerParams
 from uuv_observer.observer import ObserverParams
 from uuv_plant.plant import PlantParams, draw_perturbation
+from uuv_reference.reference import check_feasible
 from uuv_reference.trajectory import Axis, Polynomial, Sinusoid, Trajectory, helix, line
 
 __all__ = ["RunSetup", "build_setup", "perturbation_of", "trajectory_of"]
@@ -60,8 +62,19 @@ def trajectory_of(scenario: Scenario) -> Trajectory:
     return Trajectory(axis(ref.x), axis(ref.y), axis(ref.z))
 
 
-def build_setup(scenario: Scenario) -> RunSetup:
+def build_setup(scenario: Scenario, *, source: str = "scenario") -> RunSetup:
+    """Resolve a scenario; a reference that violates the feasibility condition (5) is a ConfigError."""
     assert scenario.vehicle.coefficients is not None
+    trajectory = trajectory_of(scenario)
+    lim = scenario.limits
+    feasible = check_feasible(trajectory, duration=scenario.sim.duration, min_turn_radius=lim.min_turn_radius,
+                              max_pitch=float(np.deg2rad(lim.max_pitch_deg)))
+    if not feasible.ok:
+        raise ConfigError(
+            f"{source}: reference violates the feasibility condition (5) first at t = {feasible.first_violation:g} s: "
+            f"{feasible.reason} (limits.min_turn_radius = {lim.min_turn_radius:g} m, "
+            f"limits.max_pitch_deg = {lim.max_pitch_deg:g} deg)"
+        )
     nominal = VehicleParams(**scenario.vehicle.coefficients)
     delta = perturbation_of(scenario)
     true = nominal.perturbed(delta)
@@ -83,5 +96,5 @@ def build_setup(scenario: Scenario) -> RunSetup:
     x0 = np.array(scenario.initial.eta + scenario.initial.nu, dtype=np.float64)
     return RunSetup(
         scenario=scenario, nominal=nominal, delta=delta, plant=plant, observer=observer, controller=controller,
-        trajectory=trajectory_of(scenario), x0=x0, dt=scenario.sim.dt, dt_ns=scenario.dt_ns, n_steps=scenario.n_steps,
+        trajectory=trajectory, x0=x0, dt=scenario.sim.dt, dt_ns=scenario.dt_ns, n_steps=scenario.n_steps,
     )
