@@ -13,6 +13,9 @@
   <!-- the ROS-side helpers (lockstep.py, ros_conversions.py) use these; the numpy cores do not. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -25,8 +25,7 @@ setup(
     zip_safe=False,
     entry_points={
         "console_scripts": [
-            # ROS node entry points go here once the node module exists (added by the node issue), e.g.
-            # "uuv_controller_node = uuv_controller.node:main",
+            "uuv_controller_node = uuv_controller.node:main",
         ],
     },
 )

@@ -18,6 +18,10 @@
   <exec_depend>python3-tqdm</exec_depend>
   <!-- rosbags is not packaged by Debian/Ubuntu; pip-style rosdep key, not yet checked against rosdistro. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -35,6 +35,7 @@ setup(
         "console_scripts": [
             "uuv-sim = uuv_sim.cli:sim_main",
             "uuv-bag = uuv_sim.cli:bag_main",
+            "uuv_recorder = uuv_sim.recorder:main",
         ],
     },
 )

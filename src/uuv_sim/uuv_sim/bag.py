@@ -38,6 +38,7 @@ from rosbags.typesys.store import Typestore
 
 from uuv_common.errors import UUVError
 from uuv_common.frames import BODY_FRAME, WORLD_FRAME
+from uuv_common.ros_conversions import TOPIC_TYPES
 from uuv_sim.record import RunRecord
 
 __all__ = [
@@ -57,16 +58,9 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: The topics of design section 4, in the lockstep order they are written at every step.
-TOPICS: Final[dict[str, str]] = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "/uuv/measured_pose": "geometry_msgs/msg/PoseWithCovarianceStamped",
-    "/uuv/ground_truth": "nav_msgs/msg/Odometry",
-    "/uuv/reference": "nav_msgs/msg/Odometry",
-    "/uuv/estimate": "nav_msgs/msg/Odometry",
-    "/uuv/observer/injection": "geometry_msgs/msg/WrenchStamped",
-    "/uuv/wrench": "geometry_msgs/msg/WrenchStamped",
-}
+#: The topics of design section 4, in the lockstep order they are written at every step (one table for the
+#: nodes, the recorder and the bag tools; it lives beside the message codec).
+TOPICS: Final[dict[str, str]] = TOPIC_TYPES
 
 #: rosbag2 metadata version written by ROS 2 Jazzy.
 BAG_VERSION: Final = 9

@@ -26,9 +26,11 @@ __all__ = ["SimResult", "measured", "simulate"]
 
 
 def measured(x: np.ndarray) -> np.ndarray:
-    """The pose the plant publishes: eta of the state, its attitude carried through a quaternion."""
-    eta = x[:5].copy()
-    eta[3], eta[4] = through_quaternion(eta[3], eta[4])
+    """The pose the plant publishes: eta of the state, its attitude carried through a quaternion.
+
+    Broadcasts over leading axes (a batch of runs, uuv_sim.batch)."""
+    eta = x[..., :5].copy()
+    eta[..., 3], eta[..., 4] = through_quaternion(eta[..., 3], eta[..., 4])
     return eta
 
 
@@ -48,7 +50,7 @@ def simulate(
     rec = RunRecord.empty(n)
     x = setup.x0.copy()
     o0 = setup.scenario.observer
-    x_o = obs.initial_state(x[:5].copy(), nu_hat0=np.array(o0.nu_hat0), gamma2_hat0=np.array(o0.gamma2_hat0))
+    x_o = obs.initial_state(measured(x), nu_hat0=np.array(o0.nu_hat0), gamma2_hat0=np.array(o0.gamma2_hat0))
     x_c = ctl.initial_state()
     dt = setup.dt
     stop_reason = ""

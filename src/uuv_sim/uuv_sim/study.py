@@ -153,6 +153,10 @@ def study_main(out: Path, *, jobs: int = 2, only: list[str] | None = None, table
     if unknown:
         raise ValueError(f"unknown study group(s) {unknown}: expected some of {list(GROUPS)}")
     out.mkdir(parents=True, exist_ok=True)
+    eig = error_dynamics_eigenvalues()
+    (out / "observer_error_eigenvalues.json").write_text(json.dumps(eig, indent=1) + "\n")
+    print("open-loop observer velocity-error eigenvalues at cruise (1/s):",
+          ", ".join(f"{re:+.4f}{im:+.4f}j" for re, im in eig["eigenvalues"]))
     if not tables_only:
         variants = [v for n in names for v in GROUPS[n]]
         with ProcessPoolExecutor(max_workers=jobs) as pool:
@@ -165,3 +169,28 @@ def study_main(out: Path, *, jobs: int = 2, only: list[str] | None = None, table
         print(f"\n### {n}  ({out / (n + '.json')})\n")
         print(table(rows))
     return 0
+
+
+def error_dynamics_eigenvalues(u: float = 1.005, r: float = -0.00995) -> dict[str, Any]:
+    """Eigenvalues of the observer's velocity-error dynamics without injection, linearised at cruise.
+
+    With f = 0 and exact parameters, nu_tilde' = M^-1 (-(C(nu) nu - C(nu_hat) nu_hat) - (D(nu) nu - D(nu_hat) nu_hat))
+    (the restoring term uses the measured pose and cancels). Its Jacobian at the helix cruise state, from the
+    model functions themselves by central differences, tells whether the estimate converges without f.
+    """
+    from uuv_common.config import load_yaml
+    from uuv_common.model import VehicleParams, coriolis, damping, mass
+
+    coeffs = load_yaml(SCENARIOS.parent / "vehicles" / "do_pan_jiang_2004.yaml")["coefficients"]
+    p = VehicleParams(**coeffs)
+    nu0 = np.array([u, 0.0, 0.0, 0.0, r])
+
+    def rhs(nu: np.ndarray) -> np.ndarray:
+        return (-coriolis(nu, p) - damping(nu, p)) / mass(p)
+
+    h = 1e-6
+    jac = np.column_stack([(rhs(nu0 + h * e) - rhs(nu0 - h * e)) / (2 * h) for e in np.eye(5)])
+    eig = np.linalg.eigvals(jac)
+    order = np.argsort(-eig.real)
+    return {"state": nu0.tolist(), "jacobian": np.round(jac, 6).tolist(),
+            "eigenvalues": [[float(e.real), float(e.imag)] for e in eig[order]]}

@@ -1,0 +1,132 @@
+#!/usr/bin/env bash
+# Run a scenario through the real ROS 2 graph: the plant, reference, observer and controller nodes and the
+# recorder, each a separate process, on a private ROS_DOMAIN_ID with localhost-only discovery.
+#
+# usage: scripts/run.sh [SCENARIO] [--out DIR] [--duration S] [--set KEY=VALUE]... [--executor events|single]
+#   SCENARIO       scenario YAML (default: config/scenarios/paper_helix.yaml)
+#   --out DIR      run directory to create (default: runs/<scenario name>-<timestamp>)
+#   --duration S   override sim.duration (s of sim time)
+#   --set K=V      override any scenario key (VALUE as YAML), e.g. --set controller.A=[1,1,1]
+#   --executor E   rclpy executor of every node (default: events)
+#   --step-timeout S   wall-clock s an input may be missing before the run fails (default 10)
+# It leaves DIR/run.yaml, DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/figures/, DIR/ros_params.yaml and
+# DIR/logs/ (one log per process), and prints the real-time factor. Exit code 0 only if every process
+# finished cleanly. Environment: UUV_ROS_DOMAIN_ID, UUV_RUN_PYTHON (see scripts/_ros_env.sh).
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/_ros_env.sh"
+
+die() { printf 'run.sh: error: %s\n' "$*" >&2; exit 2; }
+say() { printf 'run.sh: %s\n' "$*"; }
+
+scenario="" out="" duration="" executor="" step_timeout="10"
+sets=()
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --out) out="${2:?--out needs a directory}"; shift 2 ;;
+        --duration) duration="${2:?--duration needs seconds}"; shift 2 ;;
+        --set) sets+=(--set "${2:?--set needs KEY=VALUE}"); shift 2 ;;
+        --executor) executor="${2:?--executor needs events or single}"; shift 2 ;;
+        --step-timeout) step_timeout="${2:?--step-timeout needs seconds}"; shift 2 ;;
+        -h | --help) sed -n '2,16p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -*) die "unknown option '$1' (see --help)" ;;
+        *) [[ -z "$scenario" ]] || die "one scenario only (got '$scenario' and '$1')"; scenario="$1"; shift ;;
+    esac
+done
+scenario="${scenario:-$ROOT/config/scenarios/paper_helix.yaml}"
+[[ -f "$scenario" ]] || die "scenario '$scenario' not found"
+
+uuv_python
+uuv_ros_env
+export ROS_DOMAIN_ID="${UUV_ROS_DOMAIN_ID:-$(( ($$ % 90) + 110 ))}"  # private: away from the default 0
+
+name="$("$PY" -c 'import sys, yaml; print(yaml.safe_load(open(sys.argv[1]))["name"])' "$scenario" 2>/dev/null \
+    || basename "$scenario" .yaml)"
+out="${out:-$ROOT/runs/$name-$(date +%Y%m%d-%H%M%S)}"
+if [[ -e "$out" ]] && [[ -n "$(ls -A "$out" 2>/dev/null)" ]]; then die "run directory '$out' exists and is not empty"; fi
+mkdir -p "$out/logs"
+out="$(cd "$out" && pwd)"
+export ROS_LOG_DIR="$out/logs/ros"  # rcl's own log files stay in the run directory
+
+args=("$scenario" --run-dir "$out" --out "$out/ros_params.yaml" --step-timeout "$step_timeout" "${sets[@]}")
+[[ -n "$duration" ]] && args+=(--duration "$duration")
+[[ -n "$executor" ]] && args+=(--executor "$executor")
+"$PY" -m uuv_sim.ros_params "${args[@]}" || die "cannot generate the ROS parameters"
+
+# --- start every process; stop them all on exit ---------------------------------------------------
+declare -A pids=()
+stop_all() {  # SIGINT to every live process; after a grace period SIGTERM, then SIGKILL
+    local sig name alive waited limit
+    for sig in INT TERM KILL; do
+        alive=()
+        for name in "${!pids[@]}"; do
+            if kill -0 "${pids[$name]}" 2>/dev/null; then alive+=("$name"); kill "-$sig" "${pids[$name]}" 2>/dev/null || true; fi
+        done
+        [[ ${#alive[@]} -gt 0 ]] || return 0
+        say "stopping ${alive[*]} (SIG$sig)"
+        # the recorder finalizes the bag, then writes metrics.json and figures/: give it longer
+        limit=100
+        [[ " ${alive[*]} " == *" uuv_recorder "* && $sig == INT ]] && limit=1200
+        for (( waited = 0; waited < limit; waited++ )); do
+            local any=0
+            for name in "${alive[@]}"; do kill -0 "${pids[$name]}" 2>/dev/null && any=1; done
+            [[ $any -eq 1 ]] || break
+            sleep 0.1
+        done
+    done
+}
+on_signal() { say "interrupted"; stop_all; exit 130; }
+trap stop_all EXIT
+trap on_signal INT TERM
+
+start() {  # start NAME MODULE, in its own session: a Ctrl-C reaches it once, forwarded by stop_all
+    setsid "$PY" -m "$2" --ros-args --params-file "$out/ros_params.yaml" >"$out/logs/$1.log" 2>&1 </dev/null &
+    pids[$1]=$!
+}
+
+say "ROS_DOMAIN_ID=$ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE; run directory $out"
+start uuv_recorder uuv_sim.recorder
+start uuv_controller uuv_controller
+start uuv_observer uuv_observer
+start uuv_reference uuv_reference
+start uuv_plant uuv_plant
+t0=$SECONDS
+
+declare -A rcs=()
+wait_for() {  # wait_for NAME TIMEOUT_S: rcs[NAME] = exit code of the process (124 if still running)
+    local name=$1 limit=$2 start=$SECONDS
+    while kill -0 "${pids[$name]}" 2>/dev/null; do
+        if (( SECONDS - start > limit )); then rcs[$name]=124; return; fi
+        sleep 0.1
+    done
+    local rc=0
+    wait "${pids[$name]}" || rc=$?
+    rcs[$name]=$rc
+}
+
+# the plant ends the run (or fails it); each node then finishes its last step by itself
+rc=0
+wait "${pids[uuv_plant]}" || rc=$?
+rcs[uuv_plant]=$rc
+for name in uuv_controller uuv_observer uuv_reference; do wait_for "$name" 15; done
+if [[ ${rcs[uuv_plant]} -ne 0 ]]; then kill -INT "${pids[uuv_recorder]}" 2>/dev/null || true; fi
+wait_for uuv_recorder 600
+stop_all
+
+status=0
+for name in uuv_plant uuv_reference uuv_observer uuv_controller uuv_recorder; do
+    if [[ ${rcs[$name]} -ne 0 ]]; then
+        status=1
+        say "$name exited with code ${rcs[$name]}; the end of $out/logs/$name.log:"
+        tail -n 5 "$out/logs/$name.log" | sed 's/^/    /'
+    fi
+done
+summary="$(grep -hoE '[0-9]+ steps, .*real-time factor [0-9.na]+' "$out/logs/uuv_plant.log" | tail -n 1 || true)"
+say "uuv_plant: ${summary:-no summary (see $out/logs/uuv_plant.log)}"
+say "wall-clock time of the whole run, process start-up included: $(( SECONDS - t0 )) s"
+say "run directory: $out"
+say "  run.yaml:     $out/run.yaml"
+say "  bag:          $out/bag (rosbag2, MCAP)"
+if [[ -f "$out/metrics.json" ]]; then say "  metrics.json: $out/metrics.json"; else say "  metrics.json: missing"; status=1; fi
+if [[ -d "$out/figures" ]]; then say "  figures:      $out/figures ($(ls "$out/figures" | wc -l) PNGs)"; else say "  figures:      missing"; status=1; fi
+say "  logs:         $out/logs"
+exit $status

@@ -1,0 +1,271 @@
+"""The recorder node: every section-4 topic, received as CDR bytes, written straight into the run's bag.
+
+It subscribes to the seven topics with ``raw=True`` (no deserialization) and reliable KEEP_ALL QoS,
+buffers the messages by stamp and writes each complete step in the lockstep topic order, with log time
+= sim time (the stamp), through :class:`uuv_sim.bag.BagWriter` (rosbag2, MCAP). It writes ``run.yaml``
+when it starts, closes the bag at the end of the run (it knows ``n_steps``), on SIGINT or on SIGTERM so
+that the bag always stays readable, and then finishes the run directory: ``metrics.json`` and
+``figures/`` computed from the bag as read back, and ``run.yaml`` updated with what the graph did.
+
+    python -m uuv_sim.recorder --ros-args --params-file PARAMS.yaml
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import rclpy
+import yaml
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.task import Future
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+from uuv_common import ros_conversions as rc
+from uuv_common.errors import UUVError
+from uuv_common.lockstep import DEFAULT_EXECUTOR, describe, make_executor, spin_until_done
+from uuv_sim.bag import TOPICS, BagWriter, load_bag
+from uuv_sim.record import RunRecord
+from uuv_sim.ros_params import load_setup
+from uuv_sim.setup_run import RunSetup
+from uuv_sim.simulate import SimResult
+
+__all__ = ["KEEP_ALL_QOS", "RecorderNode", "finish_run_dir", "main"]
+
+#: The offered QoS of every loop topic as rosbag2 metadata records it (see ros_conversions.loop_qos).
+KEEP_ALL_QOS = Qos(
+    history=QosHistory.KEEP_ALL, depth=0, reliability=QosReliability.RELIABLE, durability=QosDurability.VOLATILE,
+    deadline=QosTime(0, 0), lifespan=QosTime(0, 0), liveliness=QosLiveliness.AUTOMATIC,
+    liveliness_lease_duration=QosTime(0, 0), avoid_ros_namespace_conventions=False,
+)
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("uuv_recorder", **kwargs)
+        p = {
+            "run_dir": self.declare_parameter("run_dir", "", describe("Run directory to write (must not exist)",
+                                                                       read_only=True)).value,
+            "scenario_file": self.declare_parameter("scenario_file", "", describe(
+                "Scenario the graph runs (for run.yaml and the metrics)", read_only=True)).value,
+            "overrides": self.declare_parameter("overrides", "{}", describe(
+                "JSON mapping of the dotted scenario overrides", read_only=True)).value,
+        }
+        self.dt_ns = int(self.declare_parameter("dt_ns", 10_000_000, describe(
+            "Step in ns", read_only=True, lo=1, integer=True)).value)
+        self.n_steps = int(self.declare_parameter("n_steps", 0, describe(
+            "Steps of the run; the recorder finishes once it has them all (0: until stopped)",
+            read_only=True, lo=0, integer=True)).value)
+        self.executor_kind = self.declare_parameter("executor", DEFAULT_EXECUTOR, describe(
+            "'events' or 'single'")).value
+        self.idle_timeout = float(self.declare_parameter("step_timeout_s", 10.0, describe(
+            "Stop recording when no message came for this long (wall-clock s) after the first one",
+            lo=0.01, hi=1e6)).value)
+        self.startup_timeout = float(self.declare_parameter("startup_timeout_s", 60.0, describe(
+            "... or before the first one", lo=0.01, hi=1e6)).value)
+        self.finish_files = bool(self.declare_parameter("finish_run_dir", True, describe(
+            "Write metrics.json and figures/ after closing the bag")).value)
+        if not p["run_dir"]:
+            raise UUVError("uuv_recorder: parameter 'run_dir' is not set")
+        self.run_dir = Path(p["run_dir"])
+        self.setup: RunSetup | None = None
+        if p["scenario_file"]:
+            self.setup = load_setup(p["scenario_file"], json.loads(p["overrides"]))
+        self.done: Future = Future()
+        self.pending: dict[int, dict[str, bytes]] = {}
+        self.next_step = 0  # the first step not yet written
+        self.counts = dict.fromkeys(TOPICS, 0)
+        self.rejected = 0
+        self.wall_start: float | None = None
+        self.wall_end: float | None = None
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if (self.run_dir / "bag").exists():
+            raise UUVError(f"uuv_recorder: {self.run_dir / 'bag'} exists already; give a new run_dir")
+        self.write_run_yaml(None)
+        custom = {"uuv_sim.source": "ROS 2 graph (uuv_recorder)", "uuv_sim.dt_ns": str(self.dt_ns)}
+        if self.setup is not None:
+            custom.update({"uuv_sim.scenario": self.setup.scenario.name, "uuv_sim.seed": str(self.setup.scenario.seed)})
+        self.writer = BagWriter(self.run_dir / "bag", custom_data=custom, qos=KEEP_ALL_QOS).open()
+        for topic, msgtype in TOPICS.items():
+            self.create_subscription(rc.message_class(msgtype), topic, self._callback(topic), rc.loop_qos(), raw=True)
+        self.created = time.monotonic()
+        self.idle = False
+        self.create_timer(0.5, self._check_idle, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _check_idle(self) -> None:
+        """End the recording if the graph went quiet (a node failed or was stopped): the bag is kept."""
+        if self.done.done():
+            return
+        last, limit = ((self.wall_end, self.idle_timeout) if self.wall_end is not None
+                       else (self.created, self.startup_timeout))
+        if time.monotonic() - last > limit:
+            self.get_logger().error(f"no message for {limit:g} s of wall-clock time after {self.steps} complete "
+                                    f"steps of {self.n_steps or 'unbounded'}: stopping the recording")
+            self.idle = True
+            self.done.set_result(False)
+
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
+        def cb(raw: bytes) -> None:
+            t_ns = rc.stamp_ns(raw)
+            k, rem = divmod(t_ns, self.dt_ns)
+            step = self.pending.setdefault(k, {}) if (not rem and k >= self.next_step) else None
+            if step is None or topic in step:
+                self.rejected += 1
+                self.get_logger().warning(f"not recorded: {topic} stamped {t_ns} ns (stale, off-grid or duplicate)",
+                                          throttle_duration_sec=1.0)
+                return
+            now = time.monotonic()
+            self.wall_start = self.wall_start if self.wall_start is not None else now
+            self.wall_end = now
+            step[topic] = bytes(raw)
+            self.counts[topic] += 1
+            while len(self.pending.get(self.next_step, ())) == len(TOPICS):
+                self._write(self.next_step)
+            if self.n_steps and self.next_step >= self.n_steps and not self.done.done():
+                self.done.set_result(True)
+
+        return cb
+
+    def _write(self, k: int) -> None:
+        msgs = self.pending.pop(k)
+        for topic in TOPICS:  # lockstep order
+            if topic in msgs:
+                self.writer.write_raw(topic, k * self.dt_ns, msgs[topic])
+        self.next_step = max(self.next_step, k + 1)
+
+    def close(self) -> None:
+        """Write what is buffered (incomplete steps too, in order) and finalize the bag. Safe to call twice."""
+        if self.writer.closed:
+            return
+        for k in sorted(self.pending):
+            self._write(k)
+        self.writer.close()
+
+    @property
+    def steps(self) -> int:
+        return min(self.counts.values())
+
+    def summary(self) -> str:
+        wall = (self.wall_end or 0.0) - (self.wall_start or 0.0)
+        sim = max(self.steps - 1, 0) * self.dt_ns * 1e-9
+        rtf = f"{sim / wall:.2f}" if wall > 0 else "n/a"
+        return (f"recorded {sum(self.counts.values())} messages ({self.steps} complete steps of "
+                f"{self.n_steps or 'unbounded'}) in {wall:.3f} s of wall-clock time: real-time factor {rtf}; "
+                f"{self.rejected} not recorded")
+
+    def graph_info(self) -> dict[str, Any]:
+        wall = (self.wall_end or 0.0) - (self.wall_start or 0.0)
+        sim = max(self.steps - 1, 0) * self.dt_ns * 1e-9
+        return {
+            "source": "ROS 2 graph (uuv_plant, uuv_reference, uuv_observer, uuv_controller; uuv_recorder)",
+            "messages": dict(self.counts),
+            "not_recorded": self.rejected,
+            "wall_time_s": wall,
+            "real_time_factor": (sim / wall) if wall > 0 else None,
+        }
+
+    def write_run_yaml(self, record: RunRecord | None, *, stop_reason: str = "") -> None:
+        """run.yaml: the resolved scenario (uuv_sim.rundir.run_metadata) and what the graph recorded."""
+        from uuv_sim.rundir import run_metadata
+
+        if self.setup is None:
+            meta: dict[str, Any] = {"scenario": None}
+        else:
+            rec = record if record is not None else RunRecord.empty(0)
+            completed = record is not None and len(rec) >= self.setup.n_steps
+            reason = stop_reason if record is not None else "running (the graph has not finished)"
+            meta = run_metadata(self.setup, SimResult(rec, completed, "" if completed else reason))
+        meta.setdefault("run", {}).update(self.graph_info())
+        tmp = self.run_dir / ".run.yaml.tmp"
+        tmp.write_text(yaml.safe_dump(meta, sort_keys=False, width=120), encoding="utf-8")
+        tmp.replace(self.run_dir / "run.yaml")
+
+
+def finish_run_dir(node: RecorderNode, *, figures: bool = True) -> dict[str, Any]:
+    """After the bag is closed: read it back, update run.yaml, write metrics.json and figures/."""
+    from uuv_sim.metrics import compute_metrics
+    from uuv_sim.rundir import metrics_options, read_run_yaml, write_json_atomic
+
+    contents = load_bag(node.run_dir / "bag")
+    rec = contents.record
+    reason = "" if node.n_steps and node.steps >= node.n_steps else (
+        f"the graph stopped after {node.steps} of {node.n_steps or '?'} steps (see the node logs)")
+    node.write_run_yaml(rec, stop_reason=reason)
+    window, case, completed, stop_reason = metrics_options(read_run_yaml(node.run_dir))
+    metrics = compute_metrics(rec, window=window, paper_case=case, completed=completed, stop_reason=stop_reason)
+    write_json_atomic(node.run_dir / "metrics.json", metrics)
+    if figures and len(rec):
+        from uuv_sim.plots import make_figures
+
+        title = node.setup.scenario.name + " (ROS 2 graph)" if node.setup is not None else "ROS 2 graph"
+        make_figures(rec, node.run_dir / "figures", title=title)
+    return metrics
+
+
+def main(args: list[str] | None = None) -> int:
+    """Record until the run's last step, SIGINT or SIGTERM; then close the bag and finish the run directory."""
+    rclpy.init(args=args)
+    node: RecorderNode | None = None
+    code = 0
+    try:
+        node = RecorderNode()
+        executor = make_executor(node.executor_kind)
+        executor.add_node(node)
+        node.get_logger().info(f"recording to {node.run_dir / 'bag'}")
+        spin_until_done(executor, node.done, node.context)
+        if not node.done.done():
+            code = 130  # the context was shut down by SIGINT / SIGTERM
+        elif node.idle:
+            code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except UUVError as err:
+        print(f"error: {err}", file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None:
+            _close_bag(node)
+    if node is not None:
+        print(f"uuv_recorder: {node.summary()}", flush=True)
+        if node.finish_files:
+            try:
+                finish_run_dir(node)
+                print(f"uuv_recorder: finished {node.run_dir} (run.yaml, metrics.json, figures/)", flush=True)
+            except UUVError as err:
+                print(f"error: uuv_recorder: cannot finish {node.run_dir}: {err}", file=sys.stderr)
+                code = code or 1
+            except KeyboardInterrupt:
+                print("uuv_recorder: interrupted while writing metrics.json and figures/", file=sys.stderr)
+                code = 130
+        node.destroy_node()
+    if rclpy.ok():
+        rclpy.try_shutdown()
+    return code
+
+
+def _close_bag(node: RecorderNode) -> None:
+    """Close the bag with SIGINT and SIGTERM held off, so that it is always finalized (index, metadata)."""
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        node.close()
+    except KeyboardInterrupt:  # raised by BagWriter.close after it finalized the bag
+        pass
+    finally:
+        if main_thread:  # from here on the default behaviour: Ctrl-C interrupts the finishing
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

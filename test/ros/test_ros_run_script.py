@@ -1,0 +1,174 @@
+"""``scripts/run.sh`` end to end: five processes on a private domain, the run directory read back with rosbags."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from ros_helpers import REPO, domain_id
+
+from uuv_common.frames import BODY_FRAME, WORLD_FRAME
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+DOMAIN_OFFSET = 1
+DURATION_S = 5.0
+DT_NS = 10_000_000
+N = int(DURATION_S * 1e9) // DT_NS
+
+#: Design section 4.
+SECTION_4 = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/uuv/measured_pose": "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "/uuv/ground_truth": "nav_msgs/msg/Odometry",
+    "/uuv/reference": "nav_msgs/msg/Odometry",
+    "/uuv/estimate": "nav_msgs/msg/Odometry",
+    "/uuv/observer/injection": "geometry_msgs/msg/WrenchStamped",
+    "/uuv/wrench": "geometry_msgs/msg/WrenchStamped",
+}
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    out = tmp_path_factory.mktemp("run") / "helix"
+    env = {**os.environ, "UUV_ROS_DOMAIN_ID": str(domain_id(DOMAIN_OFFSET)), "UUV_RUN_PYTHON": sys.executable}
+    proc = subprocess.run(
+        ["bash", str(REPO / "scripts" / "run.sh"), "--duration", str(DURATION_S), "--out", str(out)],
+        env=env, capture_output=True, text=True, timeout=240, check=False,
+    )
+    print(proc.stdout)
+    assert proc.returncode == 0, f"run.sh failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    return out, proc.stdout
+
+
+@pytest.mark.timeout(300)
+def test_run_sh_reports_and_leaves_a_complete_run_dir(run_dir: tuple[Path, str]) -> None:
+    out, stdout = run_dir
+    assert "real-time factor" in stdout
+    assert f"{N} steps" in stdout
+    for name in ("run.yaml", "metrics.json", "ros_params.yaml", "bag/metadata.yaml"):
+        assert (out / name).is_file(), name
+    assert len(list((out / "figures").glob("*.png"))) == 7
+    meta = yaml.safe_load((out / "run.yaml").read_text())
+    assert meta["run"]["completed"] is True
+    assert meta["run"]["steps_recorded"] == N
+    assert meta["resolved"]["n_steps"] == N
+    assert "true" in meta["resolved"] and "nominal" in meta["resolved"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics  # helper B's schema; here only that it was written from the bag
+
+
+def test_bag_topics_types_frames_and_one_message_per_step(run_dir: tuple[Path, str]) -> None:
+    from rosbags.highlevel import AnyReader
+
+    out, _ = run_dir
+    stamps: dict[str, list[int]] = {t: [] for t in SECTION_4}
+    with AnyReader([out / "bag"]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == SECTION_4
+        for conn, log_ns, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamp = msg.clock if conn.topic == "/clock" else msg.header.stamp
+            t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            assert log_ns == t_ns, f"{conn.topic}: log time {log_ns} != stamp {t_ns}"
+            stamps[conn.topic].append(t_ns)
+            if conn.msgtype == "nav_msgs/msg/Odometry":
+                assert (msg.header.frame_id, msg.child_frame_id) == (WORLD_FRAME, BODY_FRAME), conn.topic
+            elif conn.msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped":
+                assert msg.header.frame_id == WORLD_FRAME
+            elif conn.msgtype == "geometry_msgs/msg/WrenchStamped":
+                assert msg.header.frame_id == BODY_FRAME, conn.topic
+    expected = list(range(0, N * DT_NS, DT_NS))
+    for topic, s in stamps.items():
+        assert sorted(s) == expected, f"{topic}: not exactly one message per step"
+
+
+def test_bag_metadata_is_complete(run_dir: tuple[Path, str]) -> None:
+    out, _ = run_dir
+    info = yaml.safe_load((out / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["storage_identifier"] == "mcap"
+    assert info["message_count"] == 7 * N
+    assert info["duration"]["nanoseconds"] == (N - 1) * DT_NS
+    assert info["starting_time"]["nanoseconds_since_epoch"] == 0
+    assert len(info["relative_file_paths"]) == 1 and info["relative_file_paths"][0].endswith(".mcap")
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert set(topics) == set(SECTION_4)
+    for name, t in topics.items():
+        assert t["message_count"] == N, name
+        md = t["topic_metadata"]
+        assert md["type"] == SECTION_4[name]
+        assert md["serialization_format"] == "cdr"
+        assert md["type_description_hash"].startswith("RIHS01_")
+        assert md["offered_qos_profiles"][0]["reliability"] == "reliable"
+
+
+def test_recorded_graph_equals_offline_runner(run_dir: tuple[Path, str]) -> None:
+    """The bag read back equals simulate()'s record bit for bit (eta_hat's angles after one quaternion trip).
+
+    (Compared with the record, not with an offline bag: an offline bag re-encodes the record's angles, which
+    already went through a quaternion once, so its angles read back may differ from these by an ulp.)
+    """
+    from uuv_common.frames import through_quaternion
+    from uuv_sim.bag import read_record
+    from uuv_sim.ros_params import load_setup
+    from uuv_sim.simulate import simulate
+
+    out, _ = run_dir
+    graph = read_record(out)
+    setup = load_setup(REPO / "config" / "scenarios" / "paper_helix.yaml", {"sim.duration": DURATION_S})
+    rec = simulate(setup).record
+    rec.eta_hat[:, 3:5] = [through_quaternion(th, ps) for th, ps in rec.eta_hat[:, 3:5]]
+    for name in ("t_ns", "eta", "eta_true", "nu_true", "ref", "eta_hat", "nu_hat", "f", "tau"):
+        np.testing.assert_array_equal(getattr(graph, name), getattr(rec, name), err_msg=name)
+
+
+def _processes_mentioning(text: str) -> list[int]:
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                if text.encode() in (proc / "cmdline").read_bytes():
+                    pids.append(int(proc.name))
+            except OSError:
+                pass
+    return pids
+
+
+@pytest.mark.timeout(300)
+def test_sigint_stops_every_process_and_leaves_a_readable_bag(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    from rosbags.highlevel import AnyReader
+
+    out = tmp_path / "interrupted"
+    env = {**os.environ, "UUV_ROS_DOMAIN_ID": str(domain_id(DOMAIN_OFFSET + 1)), "UUV_RUN_PYTHON": sys.executable}
+    proc = subprocess.Popen(["bash", str(REPO / "scripts" / "run.sh"), "--duration", "600", "--out", str(out)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        log = out / "logs" / "uuv_recorder.log"
+        while not (log.exists() and "recording to" in log.read_text()):
+            assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
+            assert time.monotonic() < deadline, "the recorder did not start"
+            time.sleep(0.2)
+        time.sleep(8.0)  # discovery, then a few seconds of stepping
+        proc.send_signal(signal.SIGINT)
+        stdout, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stdout
+    assert _processes_mentioning(str(out)) == [], "run.sh left processes behind"
+    with AnyReader([out / "bag"]) as reader:  # finalized: metadata and index written
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert len(counts) == 7
+    assert min(counts.values()) > 10 and max(counts.values()) - min(counts.values()) <= 1, counts
+    meta = yaml.safe_load((out / "run.yaml").read_text())
+    assert meta["run"]["completed"] is False
+    assert (out / "metrics.json").is_file()
