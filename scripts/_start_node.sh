@@ -6,8 +6,11 @@
 #   --no-recorder   do not wait for a uuv_recorder subscriber before publishing
 #   --run-dir DIR   the recorder's run directory (start_recorder.sh; default runs/<name>-<timestamp>)
 #   -- ROS_ARGS     extra ROS arguments, e.g. -- -p wait_for_peers:=false -r /uuv/measured_pose:=/my/pose
-# The node joins the graph of the current ROS_DOMAIN_ID (or UUV_ROS_DOMAIN_ID); discovery stays on
-# localhost unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise.
+# The node joins the graph of UUV_ROS_DOMAIN_ID, else of ROS_DOMAIN_ID if set, else of the project's own
+# domain 73 (not the default 0 every ROS 2 process shares); discovery stays on localhost unless
+# ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise. The scenario is validated before the node starts (exit 2
+# on a rejection); the generated parameters live in a private temporary directory removed on exit.
+# Exit code: the node's (0 completed, 1 failed, 2 rejected, 3 stopped by a runtime guard, 130 interrupted).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_ros_env.sh"
 
@@ -30,15 +33,30 @@ done
 
 uuv_python
 uuv_ros_env
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-73}"
 if [[ -z "$params" ]]; then
     scenario="${scenario:-$ROOT/config/scenarios/paper_helix.yaml}"
     if [[ "$NODE" == uuv_recorder ]]; then
         name="$(basename "$scenario" .yaml)"
         run_dir="${run_dir:-$ROOT/runs/$name-$(date +%Y%m%d-%H%M%S)}"
-        gen+=(--run-dir "$run_dir")
+        gen+=(--run-dir "$("$PY" -c 'import os, sys; print(os.path.abspath(sys.argv[1]))' "$run_dir")")
     fi
-    params="$(mktemp "${TMPDIR:-/tmp}/$NODE-params.XXXXXX.yaml")"
-    "$PY" -m uuv_sim.ros_params "$scenario" --out "$params" "${gen[@]}"
+    tmpdir="$(mktemp -d "${TMPDIR:-/tmp}/$NODE-params.XXXXXX")"
+    trap 'rm -rf -- "$tmpdir"' EXIT
+    params="$tmpdir/params.yaml"
+    "$PY" -m uuv_sim.ros_params "$scenario" --out "$params" "${gen[@]}" || exit 2
+elif [[ ! -r "$params" ]]; then
+    echo "error: --params '$params': no such readable file" >&2
+    exit 2
 fi
-echo "$NODE: ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}, parameters $params" >&2
-exec "$PY" -m "$MODULE" --ros-args --params-file "$params" "${ros[@]}"
+echo "$NODE: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, parameters $params" >&2
+"$PY" -m "$MODULE" --ros-args --params-file "$params" "${ros[@]}" &
+child=$!
+trap 'kill -INT "$child" 2>/dev/null || true' INT
+trap 'kill -TERM "$child" 2>/dev/null || true' TERM
+rc=0
+while :; do  # a trapped signal interrupts `wait`: forward it and wait again until the node has exited
+    wait "$child" && rc=0 || rc=$?
+    kill -0 "$child" 2>/dev/null || break
+done
+exit "$rc"

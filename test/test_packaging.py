@@ -39,6 +39,7 @@ ROSDEP_KEYS = {
     "matplotlib": "python3-matplotlib",
     "tqdm": "python3-tqdm",
     "rosbags": "python3-rosbags-pip",
+    "distributed": "python3-distributed",
 }
 
 

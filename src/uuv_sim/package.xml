@@ -16,12 +16,16 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <!-- Dask distributed (campaign scale-out); the Debian/Ubuntu package name, not yet checked against rosdistro. -->
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pydantic</exec_depend>
   <!-- rosbags is not packaged by Debian/Ubuntu; pip-style rosdep key, not yet checked against rosdistro. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

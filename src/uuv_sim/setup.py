@@ -29,6 +29,8 @@ setup(
         "rosbags>=0.10",
         "matplotlib>=3.8",
         "tqdm>=4.60",
+        "distributed>=2024.1",
+        "pydantic>=2",
     ],
     zip_safe=False,
     entry_points={

@@ -100,7 +100,9 @@ def test_reference_rejects_and_counts_out_of_step_clock_messages(ros_context: ob
 
 
 def test_missing_input_times_out_naming_topic_and_publisher(ros_context: object, params_file: Path) -> None:
-    """Plant and observer without a controller: both wait for /uuv/wrench and end the run naming it."""
+    """Plant and observer without a controller: both wait for /uuv/wrench; the observer reports it waits, the
+    plant (the run owner) ends the run naming the topic, its publisher and that it sent no report, and the
+    observer ends on the plant's announcement."""
     from uuv_common.lockstep import make_executor
     from uuv_observer.node import ObserverNode
     from uuv_plant.node import PlantNode
@@ -112,10 +114,13 @@ def test_missing_input_times_out_naming_topic_and_publisher(ros_context: object,
     ex.add_node(obs)
     ex.add_node(plant)
     assert spin_until(ex, lambda: obs.done.done() and plant.done.done(), 20.0)
-    for node in (obs, plant):
-        assert isinstance(node.error, LockstepError)
-        assert "no /uuv/wrench (published by uuv_controller) for step 0 (t = 0.000000000 s)" in str(node.error)
-        assert "step_timeout_s = 0.5 s" in str(node.error)
+    assert isinstance(plant.error, LockstepError) and plant.end_event == "failed"
+    assert obs.error is None and obs.end_event == "ended"
+    for text in (str(plant.error), obs.end_reason):
+        assert "no /uuv/wrench (published by uuv_controller) for step 0 (t = 0.000000000 s)" in text
+        assert "step_timeout_s = 0.5 s" in text
+        assert "uuv_controller sent no report" in text
+    assert obs.end_reason.startswith("the run was ended by uuv_plant (failed)")
     ex.shutdown()
     obs.destroy_node()
     plant.destroy_node()
@@ -215,3 +220,25 @@ def test_model_and_gains_are_read_only_and_timeouts_live(ros_context: object, pa
         assert ctl.step_timeout == 2.5
     finally:
         ctl.destroy_node()
+
+
+def test_a_node_rejects_a_bad_params_file_with_exit_code_2(tmp_path: Path, params_file: Path) -> None:
+    """A params file that does not parse (its line is named) or a value out of range: the node never starts."""
+    import os
+    import subprocess
+    import sys
+
+    from ros_helpers import domain_id
+
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("uuv_observer:\n  ros__parameters:\n    dt_ns: [1\n    n_steps: 2\n")
+    zero = tmp_path / "zero.yaml"
+    zero.write_text(params_file.read_text().replace("gamma1: [8.0,", "gamma1: [0.0,"))
+    assert zero.read_text() != params_file.read_text()
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id(DOMAIN_OFFSET + 30))}
+    for path, fragments in ((broken, ["cannot start", "line 3"]), (zero, ["parameters rejected", "'gamma1'"])):
+        proc = subprocess.run([sys.executable, "-m", "uuv_observer", "--ros-args", "--params-file", str(path)],
+                              capture_output=True, text=True, timeout=60, env=env, check=False)
+        assert proc.returncode == 2, proc.stderr
+        for fragment in fragments:
+            assert fragment in proc.stderr, (fragment, proc.stderr)

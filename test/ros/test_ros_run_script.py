@@ -172,3 +172,144 @@ def test_sigint_stops_every_process_and_leaves_a_readable_bag(tmp_path: Path) ->
     meta = yaml.safe_load((out / "run.yaml").read_text())
     assert meta["run"]["completed"] is False
     assert (out / "metrics.json").is_file()
+
+
+def _start_run(out: Path, offset: int, *extra: str) -> subprocess.Popen[str]:
+    """scripts/run.sh on a long helix run in the background, once its recorder records and the graph steps."""
+    import time
+
+    env = {**os.environ, "UUV_ROS_DOMAIN_ID": str(domain_id(offset)), "UUV_RUN_PYTHON": sys.executable}
+    proc = subprocess.Popen(["bash", str(REPO / "scripts" / "run.sh"), "--duration", "600", "--out", str(out),
+                             *extra], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 120
+    log = out / "logs" / "uuv_recorder.log"
+    while not (log.exists() and "recording to" in log.read_text()):
+        assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
+        assert time.monotonic() < deadline, "the recorder did not start"
+        time.sleep(0.2)
+    time.sleep(6.0)  # discovery, then a few seconds of stepping
+    return proc
+
+
+def _bag_counts(out: Path) -> dict[str, int]:
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out / "bag"]) as reader:  # finalized: metadata and index written
+        return {c.topic: c.msgcount for c in reader.connections}
+
+
+def _assert_prefix_equals_offline(out: Path, complete: int) -> None:
+    """Every step the graph completed before the fault is in the bag, bit for bit the offline runner's."""
+    from uuv_common.frames import through_quaternion
+    from uuv_sim.bag import read_record
+    from uuv_sim.ros_params import load_setup
+    from uuv_sim.simulate import simulate
+
+    graph = read_record(out)
+    setup = load_setup(REPO / "config" / "scenarios" / "paper_helix.yaml", {"sim.duration": 600.0})
+    rec = simulate(setup, n_steps=complete).record
+    rec.eta_hat[:, 3:5] = [through_quaternion(th, ps) for th, ps in rec.eta_hat[:, 3:5]]
+    for name in ("t_ns", "eta", "eta_true", "nu_true", "ref", "eta_hat", "nu_hat", "f", "tau"):
+        np.testing.assert_array_equal(getattr(graph, name)[:complete], getattr(rec, name), err_msg=name)
+
+
+@pytest.mark.timeout(300)
+def test_sigterm_stops_every_process_and_keeps_every_recorded_message(tmp_path: Path) -> None:
+    import signal
+
+    out = tmp_path / "terminated"
+    proc = _start_run(out, DOMAIN_OFFSET + 2)
+    try:
+        proc.send_signal(signal.SIGTERM)
+        stdout, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, stdout
+    assert "interrupted (SIGTERM)" in stdout
+    assert _processes_mentioning(str(out)) == [], "run.sh left processes behind"
+    counts = _bag_counts(out)
+    assert len(counts) == 7 and min(counts.values()) > 50, counts
+    assert max(counts.values()) - min(counts.values()) <= 1, counts  # at most the step in flight is partial
+    meta = yaml.safe_load((out / "run.yaml").read_text())
+    assert meta["run"]["completed"] is False and "interrupted" in meta["run"]["stop_reason"]
+    assert json.loads((out / "metrics.json").read_text())["run"]["stop_reason"] == meta["run"]["stop_reason"]
+    _assert_prefix_equals_offline(out, min(counts.values()))
+
+
+@pytest.mark.timeout(300)
+def test_killed_node_is_named_and_the_run_ends_cleanly(tmp_path: Path) -> None:
+    """SIGKILL the observer mid-run: the plant notices within its step timeout (2 s, + 1 s for the others'
+    reports), names the topic it misses and, through the controller's report, the node that went silent; every
+    other process ends by itself and the recorder closes the bag with every message published before the kill."""
+    import signal
+    import time
+
+    out = tmp_path / "killed"
+    proc = _start_run(out, DOMAIN_OFFSET + 3, "--step-timeout", "2")
+    try:
+        observer = [p for p in _processes_mentioning(str(out)) if b"uuv_observer" in Path(f"/proc/{p}/cmdline")
+                    .read_bytes()]
+        assert len(observer) == 1, observer
+        os.kill(observer[0], signal.SIGKILL)
+        killed = time.monotonic()
+        stdout, _ = proc.communicate(timeout=120)
+        ended = time.monotonic()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, stdout
+    assert _processes_mentioning(str(out)) == [], "run.sh left processes behind"
+    assert ended - killed < 30.0
+    meta = yaml.safe_load((out / "run.yaml").read_text())
+    reason = meta["run"]["stop_reason"]
+    for text in ("failed: uuv_plant: no /uuv/wrench (published by uuv_controller)", "within step_timeout_s = 2 s",
+                 "uuv_controller waits for /uuv/", "(published by uuv_observer)", "uuv_observer sent no report"):
+        assert text in reason, (text, reason)
+    assert json.loads((out / "metrics.json").read_text())["run"]["stop_reason"] == reason
+    nodes = meta["run"]["nodes"]
+    assert nodes["uuv_plant"]["event"] == "failed"
+    assert nodes.get("uuv_observer", {}).get("event") in (None, "waiting")  # killed: it never announced an end
+    assert {nodes[n]["event"] for n in ("uuv_controller", "uuv_reference")} == {"ended"}
+    counts = _bag_counts(out)
+    k = counts["/clock"] - 1  # the plant published steps 0..k; the controller never got the step-k estimate
+    assert k > 50
+    assert counts["/uuv/wrench"] == k, counts
+    for topic in ("/uuv/measured_pose", "/uuv/ground_truth", "/uuv/reference"):
+        assert counts[topic] == k + 1, counts
+    for topic in ("/uuv/estimate", "/uuv/observer/injection"):  # the kill may fall between the two publications
+        assert counts[topic] in (k, k + 1), counts
+    _assert_prefix_equals_offline(out, k)
+
+
+def test_rejected_scenario_exits_2_and_writes_nothing(tmp_path: Path) -> None:
+    env = {**os.environ, "UUV_ROS_DOMAIN_ID": str(domain_id(DOMAIN_OFFSET + 4)), "UUV_RUN_PYTHON": sys.executable}
+    out = tmp_path / "never"
+    for args, fragments in (
+        (["--set", "controller.B=[0.0, 1.0, 1.0]"], ["paper_helix.yaml", "controller.B.0 = 0.0", "greater than 0"]),
+        (["--set", "limits.min_turn_radius=150"], ["feasibility condition (5) first at t = 0 s"]),
+        (["--set", "faults.pose_drop=1.5"], ["faults.pose_drop = 1.5", "less than or equal to 1"]),
+    ):
+        proc = subprocess.run(["bash", str(REPO / "scripts" / "run.sh"), "--duration", "1", "--out", str(out), *args],
+                              env=env, capture_output=True, text=True, timeout=120, check=False)
+        assert proc.returncode == 2, (args, proc.stdout, proc.stderr)
+        for fragment in fragments:
+            assert fragment in proc.stderr, (fragment, proc.stderr)
+        assert "nothing was written or started" in proc.stderr
+        assert not out.exists()
+    # an existing directory that is not a run directory is never replaced, even with --overwrite
+    out.mkdir()
+    (out / "precious.txt").write_text("keep")
+    for extra in ([], ["--overwrite"]):
+        proc = subprocess.run(["bash", str(REPO / "scripts" / "run.sh"), "--duration", "1", "--out", str(out), *extra],
+                              env=env, capture_output=True, text=True, timeout=120, check=False)
+        assert proc.returncode == 2, proc.stderr
+        assert str(out) in proc.stderr and ("exists already" in proc.stderr or "not a run directory" in proc.stderr)
+    assert sorted(p.name for p in out.iterdir()) == ["precious.txt"]
+    # a start script rejects the scenario the same way, before its node starts
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((REPO / "config" / "scenarios" / "paper_helix.yaml").read_text()
+                   .replace("../vehicles/", str(REPO / "config" / "vehicles") + "/").replace("kx: 0.6", "kx: .nan"))
+    proc = subprocess.run(["bash", str(REPO / "scripts" / "start_plant.sh"), str(bad)], env=env,
+                          capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 2 and "controller.kx = nan" in proc.stderr, proc.stderr

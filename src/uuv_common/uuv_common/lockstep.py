@@ -9,10 +9,25 @@
   subscriber is matched (a message published before discovery completes is lost), and a wall-clock
   watchdog that ends the run with an error naming the topic it waited for and the node that publishes it.
 * :func:`run` is the body of every node's ``main()``: spin until the node finishes, then exit cleanly.
+
+End of a run (``/uuv/status``, std_msgs/String, one JSON object per event, reliable and transient local):
+every node announces how it ended: ``completed`` (its last step), ``stopped`` (a runtime guard ended the
+run: the plant's pitch guard, the controller's divergence detector), ``failed`` (an error: a timeout, a
+malformed input) or ``ended`` (it stopped because another node announced ``stopped`` or ``failed``). Each
+announcement carries the node's step, its reason, its rejected-message counts and its counters, so the
+recorder can finish the run directory with the reason and the counts. A stalled node that is not the run
+owner (the plant) first announces ``waiting`` (which topics, published by whom) after ``step_timeout_s``;
+the plant, ``REPORT_GRACE_S`` later, ends the run naming its own missing input and following the
+``waiting`` reports to the node that sent none (killed or hung). If the plant itself is gone, every other
+node fails by itself ``OWNER_GRACE_S`` after its step timeout.
+
+Exit codes of a node process: 0 completed (or ended by another node), 1 failed, 2 its parameters were
+rejected (it never started), 3 stopped by a runtime guard, 130 interrupted (SIGINT, SIGTERM).
 """
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from collections import Counter
@@ -26,6 +41,7 @@ from numpy.typing import NDArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -35,10 +51,23 @@ from rclpy.task import Future
 
 from uuv_common.errors import UUVError
 from uuv_common.model import COEFFICIENT_NAMES, PERTURBED_NAMES, VehicleParams
-from uuv_common.ros_conversions import TOPIC_TYPES, loop_qos, message_class, stamp_ns
+from uuv_common.ros_conversions import (
+    MEASURED_POSE,
+    STATUS,
+    STATUS_TYPE,
+    TOPIC_TYPES,
+    loop_qos,
+    message_class,
+    stamp_ns,
+    status_qos,
+)
 
 __all__ = [
     "DEFAULT_EXECUTOR",
+    "EXIT_CODES",
+    "OWNER_GRACE_S",
+    "REPORT_GRACE_S",
+    "RUN_OWNER",
     "LockstepError",
     "LockstepNode",
     "StepInbox",
@@ -77,6 +106,20 @@ SUBSCRIBERS_OF: Final[dict[str, tuple[str, ...]]] = {
 }
 
 
+#: The node that steps the run and ends it (on its last step, a guard, or a stall it diagnoses).
+RUN_OWNER: Final = "uuv_plant"
+#: Wall-clock s the run owner waits after its own step timeout for the others' ``waiting`` reports.
+REPORT_GRACE_S: Final = 1.0
+#: Wall-clock s any other node waits after its step timeout for the run owner to end the run.
+OWNER_GRACE_S: Final = 5.0
+#: Process exit code of each way a node ends (see the module docstring).
+EXIT_CODES: Final[dict[str, int]] = {"completed": 0, "ended": 0, "failed": 1, "stopped": 3}
+EXIT_CONFIG: Final = 2
+EXIT_INTERRUPTED: Final = 130
+#: Rejection reasons of the step inbox that mean "stamped out of step" (vs. "no-fix", "non-finite").
+OUT_OF_STEP: Final = ("stale", "duplicate", "off-grid", "future")
+
+
 def default_wait_for_subscribers(node: str, *, recorder: bool = True) -> list[str]:
     """'TOPIC NODE' entries of every subscriber of the topics ``node`` publishes, in the full graph."""
     return [f"{topic} {sub}" for topic, pub in PUBLISHER_OF.items() if pub == node
@@ -100,7 +143,7 @@ class _Slot:
 class StepInbox:
     """Input slots for the expected step ``step`` and the next ``lookahead`` steps, keyed by stamp."""
 
-    REASONS: Final = ("stale", "duplicate", "off-grid", "future")
+    REASONS: Final = (*OUT_OF_STEP, "no-fix", "non-finite")
 
     def __init__(self, topics: Iterable[str], *, dt_ns: int, first_step: int = 0, lookahead: int = 1) -> None:
         if dt_ns < 1:
@@ -145,6 +188,22 @@ class StepInbox:
 
     def missing(self, topics: Iterable[str]) -> list[str]:
         return [t for t in topics if (t, self.step) not in self._slots]
+
+    def discard(self, topic: str, reason: str) -> None:
+        """Reject the expected step's message of ``topic`` after it was stored (e.g. non-finite once decoded):
+        counted, and the slot is free again for a valid message of that step."""
+        if self._slots.pop((topic, self.step), None) is not None:
+            self.accepted[topic] -= 1
+        self.rejected[(topic, reason)] += 1
+
+    def count(self, topic: str, reason: str) -> None:
+        """Count a rejection the node decided itself (a no-fix pose it keeps as 'no measurement this step')."""
+        self.rejected[(topic, reason)] += 1
+
+    def rejected_by(self, topic: str, reasons: Iterable[str]) -> int:
+        """How many messages of ``topic`` were rejected for any of ``reasons``."""
+        wanted = set(reasons)
+        return sum(n for (t, r), n in self.rejected.items() if t == topic and r in wanted)
 
     def advance(self) -> None:
         """Move to the next step; the expected step's slots are dropped."""
@@ -217,6 +276,15 @@ class LockstepNode(Node):
                          automatically_declare_parameters_from_overrides=False)
         self.done: Future = Future()
         self.error: LockstepError | None = None
+        #: How this node ended (a key of EXIT_CODES) and why; None while running.
+        self.end_event: str | None = None
+        self.end_reason: str = ""
+        #: The latest /uuv/status announcement of every other node.
+        self.reports: dict[str, dict[str, Any]] = {}
+        #: Node-specific counts, announced with the end of the run (e.g. the plant's injected faults).
+        self.counters: Counter[str] = Counter()
+        self.is_owner = name == RUN_OWNER
+        self._reported_stall: float | None = None
         self.dt_ns: int = self.required("dt_ns", Parameter.Type.INTEGER,
                                    describe("Step of the lockstep loop in ns (the scenario's sim.dt)",
                                             read_only=True, lo=1, integer=True))
@@ -256,6 +324,8 @@ class LockstepNode(Node):
         for topic in inputs:
             self._subs_by_topic[topic] = self.create_subscription(
                 message_class(TOPIC_TYPES[topic]), topic, self._callback(topic), loop_qos(), raw=True)
+        self._status_pub = self.create_publisher(message_class(STATUS_TYPE), STATUS, status_qos())
+        self.create_subscription(message_class(STATUS_TYPE), STATUS, self._on_status, status_qos())
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(0.005, self._poll_peers, clock=steady)
         self._watchdog = self.create_timer(0.1, self._check_timeout, clock=steady)
@@ -387,36 +457,133 @@ class LockstepNode(Node):
         now = time.monotonic()
         last, limit = ((self._last_progress, self.step_timeout) if self._last_progress is not None
                        else (self._created, self.startup_timeout))
-        if now - last <= limit:
+        stalled = now - last
+        if stalled <= limit:
             return
         missing = self.waiting_for()
         step = self.inbox.step
         what = ", ".join(f"{t} (published by {PUBLISHER_OF.get(t, '?')})" for t in missing) or "nothing?"
         which = "startup_timeout_s" if self._last_progress is None else "step_timeout_s"
-        self.fail(f"no {what} for step {step} (t = {step * self.dt_ns * 1e-9:.9f} s) within {which} = {limit:g} s"
-                  f" of wall-clock time; {self.inbox.rejection_report()}")
+        message = (f"no {what} for step {step} (t = {step * self.dt_ns * 1e-9:.9f} s) within {which} = {limit:g} s"
+                   f" of wall-clock time; {self.inbox.rejection_report()}")
+        if self._last_progress is None:
+            self.fail(message)
+        elif self.is_owner:
+            if stalled > limit + REPORT_GRACE_S:  # the others' reports are in by now
+                self.fail("; ".join([message, *self._diagnose(missing)]))
+        else:
+            if self._reported_stall != last:
+                self._reported_stall = last
+                self.get_logger().warning(f"stalled: {message}")
+                self._announce("waiting", message, waiting_for=missing)
+            if stalled > limit + OWNER_GRACE_S:
+                self.fail(f"{message}; the run owner {RUN_OWNER} did not end the run within {OWNER_GRACE_S:g} s more")
 
-    def fail(self, message: str) -> None:
+    def _diagnose(self, missing: list[str]) -> list[str]:
+        """Follow the ``waiting`` reports from the publishers of ``missing`` to the node that sent none."""
+        out: list[str] = []
+        seen = {self.get_name()}
+        queue = list(dict.fromkeys(PUBLISHER_OF[t] for t in missing if t in PUBLISHER_OF))
+        in_graph = set(self.get_node_names())
+        while queue:
+            node = queue.pop(0)
+            if node in seen:
+                continue
+            seen.add(node)
+            rep = self.reports.get(node)
+            if rep is None or (rep.get("event") == "waiting" and int(rep.get("step", -9)) < self.inbox.step - 1):
+                listed = ("it is still listed in the ROS graph, as a killed process is until its DDS lease "
+                          "expires" if node in in_graph else "it is gone from the ROS graph")
+                out.append(f"{node} sent no report: it is not running, was killed or hangs; {listed}")
+                continue
+            if rep.get("event") != "waiting":
+                out.append(f"{node} has {rep.get('event')}: {rep.get('reason', '')}")
+                continue
+            topics = [str(t) for t in rep.get("waiting_for", [])]
+            pubs = sorted({PUBLISHER_OF.get(t, "?") for t in topics})
+            out.append(f"{node} waits for {', '.join(topics) or '?'} (published by {', '.join(pubs)}) of step "
+                       f"{rep.get('step')}")
+            queue.extend(pubs)
+        return out
+
+    def _announce(self, event: str, reason: str, *, waiting_for: Sequence[str] = (),
+                  cause: dict[str, str] | None = None) -> None:
+        """Publish this node's /uuv/status announcement (one JSON object).
+
+        ``cause`` is the node and reason that ended the run when this node only passes the end on."""
+        self.update_counters()
+        if MEASURED_POSE in self.inbox.topics:  # the counts the offline runner reports too
+            self.counters["rejected_out_of_step"] = self.inbox.rejected_by(MEASURED_POSE, OUT_OF_STEP)
+            self.counters["rejected_no_fix"] = self.inbox.rejected_by(MEASURED_POSE, ("no-fix",))
+        rejected: dict[str, dict[str, int]] = {}
+        for (topic, why), n in sorted(self.inbox.rejected.items()):
+            rejected.setdefault(topic, {})[why] = int(n)
+        doc = {"node": self.get_name(), "event": event, "step": int(self.inbox.step),
+               "t_ns": int(self.inbox.t_ns()), "reason": reason, "waiting_for": list(waiting_for),
+               "rejected": rejected, "counters": {k: int(v) for k, v in sorted(self.counters.items())},
+               "cause": cause or {"node": self.get_name(), "reason": reason}}
+        msg = message_class(STATUS_TYPE)()
+        msg.data = json.dumps(doc, sort_keys=True)
+        self._status_pub.publish(msg)
+
+    def update_counters(self) -> None:
+        """Hook: bring :attr:`counters` up to date before an announcement (the plant's channel counts)."""
+
+    def _on_status(self, msg: Any) -> None:
+        try:
+            doc = json.loads(msg.data)
+            node, event = str(doc["node"]), str(doc["event"])
+        except (ValueError, KeyError, TypeError):
+            self.get_logger().warning(f"ignored a malformed {STATUS} message: {msg.data[:200]!r}")
+            return
+        if node == self.get_name():
+            return
+        self.reports[node] = doc
+        if self.done.done() or event not in ("stopped", "failed"):
+            return
+        reason = str(doc.get("reason", ""))
+        cause = doc.get("cause") if isinstance(doc.get("cause"), dict) else None
+        cause = {"node": str((cause or {}).get("node", node)), "reason": str((cause or {}).get("reason", reason))}
+        if self.is_owner:  # the owner ends the run the same way, for everybody
+            self._end(event, f"{node}: {reason}", error=event == "failed", cause=cause)
+        else:
+            self._end("ended", f"the run was ended by {node} ({event}): {reason}", error=False, cause=cause)
+
+    def _end(self, event: str, reason: str, *, error: bool, cause: dict[str, str] | None = None) -> None:
         if self.done.done():
             return
-        self.error = LockstepError(f"{self.get_name()}: {message}")
-        self.get_logger().error(message)
+        self.end_event, self.end_reason = event, reason
+        if error:
+            self.error = LockstepError(f"{self.get_name()}: {reason}")
+            self.get_logger().error(reason)
+        elif reason:
+            self.get_logger().warning(f"{event}: {reason}")
         self.wall_end = time.monotonic()
-        self.done.set_result(False)
+        self._announce(event, reason, cause=cause)
+        self.done.set_result(event == "completed")
+
+    def fail(self, message: str) -> None:
+        """End the run with an error (exit code 1); the others end too."""
+        self._end("failed", message, error=True)
+
+    def stop(self, message: str) -> None:
+        """End the run because a runtime guard fired (exit code 3): a clean end of a failed run."""
+        self._end("stopped", message, error=False)
 
     def finish(self) -> None:
         """The last step is done."""
-        if not self.done.done():
-            self.wall_end = time.monotonic()
-            self.done.set_result(True)
+        self._end("completed", "", error=False)
 
     def wait_for_acks(self, timeout_s: float = 5.0) -> bool:
-        """Block until every published message is acknowledged by every matched reader (call after spinning)."""
+        """Block until every published message is acknowledged by every matched reader (call after spinning),
+        for at most ``timeout_s`` in all (a reader that was killed never acknowledges)."""
         from rclpy.duration import Duration
 
         ok = True
-        for pub in self._publishers_by_topic.values():
-            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9))) and ok
+        deadline = time.monotonic() + timeout_s
+        for pub in [*self._publishers_by_topic.values(), self._status_pub]:
+            left = max(deadline - time.monotonic(), 0.0)
+            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
         return ok
 
     def summary(self) -> str:
@@ -425,8 +592,9 @@ class LockstepNode(Node):
         sim = steps * self.dt_ns * 1e-9
         wall = (self.wall_end or time.monotonic()) - (self.wall_start or time.monotonic())
         rtf = sim / wall if wall > 0 else float("nan")
+        counters = "".join(f"; {k} {v}" for k, v in sorted(self.counters.items()) if v)
         return (f"{steps} steps, {sim:.3f} s of sim time in {wall:.3f} s of wall-clock time: real-time factor "
-                f"{rtf:.2f}; {self.inbox.rejection_report()}")
+                f"{rtf:.2f}; {self.inbox.rejection_report()}{counters}")
 
     @property
     def dt(self) -> float:
@@ -443,6 +611,8 @@ class LockstepNode(Node):
         arr = np.array(value, dtype=np.float64)
         if arr.shape != (n,):
             raise LockstepError(f"{self.get_name()}: parameter '{name}' has {arr.size} values, expected {n} ({text})")
+        if not np.all(np.isfinite(arr)):
+            raise LockstepError(f"{self.get_name()}: parameter '{name}' = {list(arr)}: expected finite values")
         if (lo is not None and np.any(arr < lo)) or (hi is not None and np.any(arr > hi)):
             raise LockstepError(f"{self.get_name()}: parameter '{name}' = {list(arr)}: expected values in "
                                 f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]")
@@ -450,8 +620,11 @@ class LockstepNode(Node):
 
     def scalar(self, name: str, text: str, *, lo: float | None = None, hi: float | None = None,
                read_only: bool = True) -> float:
-        """A required float64 parameter (range checked by rclpy through the descriptor)."""
-        return float(self.required(name, Parameter.Type.DOUBLE, describe(text, read_only=read_only, lo=lo, hi=hi)))
+        """A required float64 parameter (range checked by rclpy through the descriptor; finite)."""
+        value = float(self.required(name, Parameter.Type.DOUBLE, describe(text, read_only=read_only, lo=lo, hi=hi)))
+        if not np.isfinite(value):
+            raise LockstepError(f"{self.get_name()}: parameter '{name}' = {value!r}: expected a finite number")
+        return value
 
     def vehicle(self, which: str) -> VehicleParams:
         """The 16 coefficients of eq. (4) from parameters ``vehicle.<name>`` (all read-only)."""
@@ -493,26 +666,37 @@ def spin_until_done(executor: Any, done: Future, context: Context) -> None:
 
 
 def run(factory: Callable[..., LockstepNode], args: list[str] | None = None) -> int:
-    """Start a lockstep node as a process; return the exit code (0 done, 1 lockstep error, 130 interrupted)."""
-    rclpy.init(args=args)
+    """Start a lockstep node as a process; return its exit code (see EXIT_CODES: 0 completed or ended by
+    another node, 1 failed, 2 parameters rejected, 3 stopped by a runtime guard, 130 interrupted)."""
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as err:  # rclpy's RCLError: e.g. a params file that does not parse (with its line)
+        print(f"error: cannot start: {err}", file=sys.stderr)
+        return EXIT_CONFIG
     node: LockstepNode | None = None
     code = 0
     try:
-        node = factory()
+        try:
+            node = factory()
+        except (UUVError, ParameterException) as err:  # ours, or rclpy's range / type check of a parameter
+            print(f"error: parameters rejected: {err}", file=sys.stderr)
+            return EXIT_CONFIG
         executor = make_executor(node.executor_kind)
         executor.add_node(node)
         spin_until_done(executor, node.done, node.context)
         if not node.done.done():
-            code = 130
+            code = EXIT_INTERRUPTED
             print(f"{node.get_name()}: interrupted: {node.summary()}", file=sys.stderr)
-        elif node.error is not None:
-            code = 1
-            print(f"{node.get_name()}: error: {node.error}", file=sys.stderr)
         else:
-            node.wait_for_acks()
+            code = EXIT_CODES.get(node.end_event or "failed", 1)
+            node.wait_for_acks(timeout_s=3.0)  # the recorder gets everything, the end announcement included
+            if node.error is not None:
+                print(f"{node.get_name()}: error: {node.error}", file=sys.stderr)
+            elif node.end_event != "completed":
+                print(f"{node.get_name()}: {node.end_event}: {node.end_reason}", file=sys.stderr)
             node.get_logger().info(node.summary())
     except (KeyboardInterrupt, ExternalShutdownException):
-        code = 130
+        code = EXIT_INTERRUPTED
         if node is not None:
             print(f"{node.get_name()}: interrupted: {node.summary()}", file=sys.stderr)
     except UUVError as err:

@@ -69,24 +69,26 @@ class VehicleParams:
     )
 
     def __post_init__(self) -> None:
+        # A field may also be an array of values, one per run of a batch (uuv_sim.batch): every element is checked.
         for f in fields(self):
             value = getattr(self, f.name)
-            if not np.isfinite(value):
+            if np.any(~np.isfinite(value)):
                 raise ValueError(f"VehicleParams.{f.name} = {value!r}: expected a finite number")
-            if f.name in self.positive and value <= 0.0:
+            if f.name in self.positive and np.any(np.asarray(value) <= 0.0):
                 raise ValueError(f"VehicleParams.{f.name} = {value!r}: expected a value > 0")
 
     @cached_property
     def mass_diag(self) -> Array:
-        return np.array([self.m11, self.m22, self.m33, self.m55, self.m66])
+        """``[m11, m22, m33, m55, m66]``, shape ``(..., 5)`` (``(5,)`` for scalar fields)."""
+        return _last_axis(self.m11, self.m22, self.m33, self.m55, self.m66)
 
     @cached_property
     def linear_drag(self) -> Array:
-        return np.array([self.Xu, self.Yv, self.Zw, self.Mq, self.Nr])
+        return _last_axis(self.Xu, self.Yv, self.Zw, self.Mq, self.Nr)
 
     @cached_property
     def quadratic_drag(self) -> Array:
-        return np.array([self.Xuu, self.Yvv, self.Zww, self.Mqq, self.Nrr])
+        return _last_axis(self.Xuu, self.Yvv, self.Zww, self.Mqq, self.Nrr)
 
     def as_dict(self) -> dict[str, float]:
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}
@@ -97,6 +99,11 @@ class VehicleParams:
         if unknown:
             raise ValueError(f"cannot perturb {sorted(unknown)}: perturbable names are {PERTURBED_NAMES}")
         return replace(self, **{k: getattr(self, k) * (1.0 + float(d)) for k, d in delta.items()})
+
+
+def _last_axis(*values: float | Array) -> Array:
+    """Stack scalars (or equally broadcastable per-run arrays) along a new last axis, as float64."""
+    return np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in values)), axis=-1)
 
 
 COEFFICIENT_NAMES: tuple[str, ...] = tuple(f.name for f in fields(VehicleParams))

@@ -16,6 +16,9 @@ Content of each topic (design section 4; ``eta = [x, y, z, theta, psi]``, ``nu =
 * ``/uuv/observer/injection`` (WrenchStamped): f_u, f_v, f_w as force, f_q, f_r as torque.y/z.
 * ``/uuv/wrench`` (WrenchStamped): tau1 as force.x, tau5, tau6 as torque.y/z.
 
+Beside the loop, ``/uuv/status`` (std_msgs/String, reliable, transient local) carries each node's run
+events as one JSON object (see :mod:`uuv_common.lockstep`): not a loop topic, not in the bag.
+
 Stamps are integer nanoseconds here and everywhere at the boundaries. This is the only module that
 imports rclpy message types.
 """
@@ -41,6 +44,8 @@ __all__ = [
     "LOOP_TOPICS",
     "MEASURED_POSE",
     "REFERENCE",
+    "STATUS",
+    "STATUS_TYPE",
     "TOPIC_TYPES",
     "WRENCH",
     "MessageError",
@@ -58,6 +63,7 @@ __all__ = [
     "loop_qos",
     "message_class",
     "stamp_ns",
+    "status_qos",
     "to_stamp",
 ]
 
@@ -72,6 +78,8 @@ REFERENCE: Final = "/uuv/reference"
 ESTIMATE: Final = "/uuv/estimate"
 INJECTION: Final = "/uuv/observer/injection"
 WRENCH: Final = "/uuv/wrench"
+STATUS: Final = "/uuv/status"
+STATUS_TYPE: Final = "std_msgs/msg/String"
 
 #: The topics of design section 4 and their types, in the lockstep order of a step.
 TOPIC_TYPES: Final[dict[str, str]] = {
@@ -112,6 +120,14 @@ def loop_qos() -> Any:
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
     )
+
+
+def status_qos() -> Any:
+    """QoS of /uuv/status: reliable, transient local (a late subscriber still gets the run's end), last 50."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -27,6 +27,7 @@ from uuv_common.model import VehicleParams, ned_to_body
 __all__ = [
     "ControlOutput",
     "ControllerParams",
+    "DivergenceGuard",
     "control",
     "initial_state",
     "shunting_filter",
@@ -130,18 +131,18 @@ def control(x_c: Array, eta: Array, nu_hat: Array, f: Array, ref: Array, p: Cont
     dds_u, dds_q, dds_r = (delta_star_dot[..., i] for i in range(3))
 
     tau1_eq = (-v.m22 * vv * r + v.m33 * w * q + v.Xu * u + v.Xuu * u * np.abs(u) + v.m11 * dds_u - f_u
-               - p.lam[0] * v.m11 * sig_e[..., 0])
+               - p.lam[..., 0] * v.m11 * sig_e[..., 0])
     tau5_eq = ((v.m11 - v.m33) * u * w + v.Mq * q + v.Mqq * q * np.abs(q) + v.BGzW * np.sin(theta)
-               + v.m55 * dds_q - f_q - p.lam[1] * v.m55 * sig_e[..., 1])
+               + v.m55 * dds_q - f_q - p.lam[..., 1] * v.m55 * sig_e[..., 1])
     tau6_eq = ((v.m22 - v.m11) * u * vv + v.Nr * r + v.Nrr * r * np.abs(r) + v.m66 * dds_r - f_r
-               - p.lam[2] * v.m66 * sig_e[..., 2])
+               - p.lam[..., 2] * v.m66 * sig_e[..., 2])
 
     K_u = b * (v.m22 * np.abs(vv * r) + v.m33 * np.abs(w * q) + v.Xu * np.abs(u) + v.Xuu * u**2
-               + v.m11 * np.abs(dds_u) + p.lam[0] * v.m11 * abs_e_alpha[..., 0]) + p.eta_reach[0]
+               + v.m11 * np.abs(dds_u) + p.lam[..., 0] * v.m11 * abs_e_alpha[..., 0]) + p.eta_reach[..., 0]
     K_q = b * ((v.m11 + v.m33) * np.abs(u * w) + v.Mq * np.abs(q) + v.Mqq * q**2
-               + v.m55 * np.abs(dds_q) + p.lam[1] * v.m55 * abs_e_alpha[..., 1]) + p.eta_reach[1]
+               + v.m55 * np.abs(dds_q) + p.lam[..., 1] * v.m55 * abs_e_alpha[..., 1]) + p.eta_reach[..., 1]
     K_r = b * ((v.m11 + v.m22) * np.abs(u * vv) + v.Nr * np.abs(r) + v.Nrr * r**2
-               + v.m66 * np.abs(dds_r) + p.lam[2] * v.m66 * abs_e_alpha[..., 2]) + p.eta_reach[2]
+               + v.m66 * np.abs(dds_r) + p.lam[..., 2] * v.m66 * abs_e_alpha[..., 2]) + p.eta_reach[..., 2]
     K = np.stack([K_u, K_q, K_r], axis=-1)
 
     tau = np.stack([tau1_eq, tau5_eq, tau6_eq], axis=-1) - K * np.sign(S)  # (42), (44)
@@ -152,3 +153,29 @@ def control(x_c: Array, eta: Array, nu_hat: Array, f: Array, ref: Array, p: Cont
 def step(x_c: Array, x_c_dot: Array, dt: float) -> Array:
     """One explicit Euler step of the controller state (the controller is a discrete-time law)."""
     return x_c + dt * x_c_dot
+
+
+@dataclass(frozen=True)
+class DivergenceGuard:
+    """The divergence detector: a run whose position error |p - p_R| in {n} exceeds ``max_error`` (m) at a
+    step with t >= ``grace_s`` has clearly failed. The controller checks it on the pose it uses (measured,
+    or the estimate's when the measurement is missing) before computing tau; offline runner and node alike."""
+
+    max_error: float
+    grace_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (self.max_error > 0 and np.isfinite(self.max_error) and self.grace_s >= 0):
+            raise ValueError(f"DivergenceGuard: max_error = {self.max_error!r} (finite, > 0), grace_s = "
+                             f"{self.grace_s!r} (>= 0)")
+
+    def check(self, eta: Array, ref: Array, t: float) -> str:
+        """Why the run stops at time ``t`` ("" if it goes on)."""
+        if t < self.grace_s:
+            return ""
+        dx, dy, dz = float(eta[0] - ref[0]), float(eta[1] - ref[1]), float(eta[2] - ref[2])
+        err2 = dx * dx + dy * dy + dz * dz
+        if err2 <= self.max_error * self.max_error:  # NaN compares False: a non-finite pose stops the run too
+            return ""
+        return (f"divergence: position error {np.sqrt(err2):.3f} m exceeds guards.max_position_error_m = "
+                f"{self.max_error:g} m at t = {t:.3f} s (armed from guards.grace_s = {self.grace_s:g} s)")

@@ -10,6 +10,17 @@ filtered injection (gamma1 sgn(eta_tilde))_eq = J(eta) (nu_bar - nu_hat) of Rema
 
 ``f`` written out per component is exactly (29)'s f_u, f_v, f_w, f_q, f_r.
 The observer uses only the nominal parameters, the measured pose eta and the applied input tau.
+
+Without a measurement (a step whose pose is a no-fix: dropped, delayed, NaN or infinite), the observer
+predicts without correction (:func:`predict`): eta_tilde is unknown, so there is no gamma1 sgn(eta_tilde)
+injection, the low-pass state z and the adaptive gains gamma2_hat are held (z' = 0, gamma2_hat' = 0), and
+the estimate's own pose eta_hat stands in for eta wherever the model needs a pose:
+
+    eta_hat'    = J(eta_hat) nu_hat
+    M nu_hat'   = -C(nu_hat) nu_hat - D(nu_hat) nu_hat - g(eta_hat) + tau + f,  f = J(eta_hat)^-1 gamma2_hat sgn(z)
+
+f keeps acting: it is the observer's running estimate of the unmodelled force (from the held z and
+gamma2_hat). The outputs of such a step are (eta_hat, nu_hat, f) with f evaluated at eta_hat.
 """
 
 from __future__ import annotations
@@ -32,7 +43,17 @@ from uuv_common.model import (
     tau_5dof,
 )
 
-__all__ = ["ObserverParams", "derivatives", "eta_error", "initial_state", "injection", "outputs", "step"]
+__all__ = [
+    "ObserverParams",
+    "derivatives",
+    "eta_error",
+    "initial_state",
+    "injection",
+    "outputs",
+    "predict",
+    "predict_derivatives",
+    "step",
+]
 
 Array = NDArray[np.float64]
 
@@ -83,6 +104,30 @@ def derivatives(t: float, x_o: Array, eta: Array, tau: Array, p: ObserverParams)
     return np.concatenate([eta_hat_dot, nu_hat_dot, gamma2_dot, z_dot], axis=-1)
 
 
+def predict_derivatives(t: float, x_o: Array, tau: Array, p: ObserverParams) -> Array:
+    """Right-hand side without a measurement: no gamma1 injection, z and gamma2_hat held, eta_hat for eta."""
+    eta_hat, nu_hat = x_o[..., :5], x_o[..., 5:10]
+    force = (
+        -coriolis(nu_hat, p.vehicle)
+        - damping(nu_hat, p.vehicle)
+        - restoring(eta_hat, p.vehicle)
+        + tau_5dof(tau)
+        + injection(x_o, eta_hat)
+    )
+    zero = np.zeros_like(eta_hat)
+    return np.concatenate([body_to_ned(eta_hat, nu_hat), force / mass(p.vehicle), zero, zero], axis=-1)
+
+
+def predict(
+    x_o: Array, tau: Array, t: float, dt: float, p: ObserverParams, *, method: Method = "rk4", substeps: int = 1
+) -> Array:
+    """Advance the observer over [t, t + dt) without a measurement (see the module docstring)."""
+    x_next = integrate(lambda ti, xi: predict_derivatives(ti, xi, tau, p), t, x_o, dt, method=method,
+                       substeps=substeps)
+    x_next[..., 3:5] = wrap(x_next[..., 3:5])
+    return x_next
+
+
 def step(
     x_o: Array, eta: Array, tau: Array, t: float, dt: float, p: ObserverParams, *, method: Method = "rk4",
     substeps: int = 1,
@@ -94,6 +139,8 @@ def step(
     return x_next
 
 
-def outputs(x_o: Array, eta: Array) -> tuple[Array, Array, Array]:
-    """What the observer publishes at a step: (eta_hat, nu_hat, f) with f from :func:`injection`."""
-    return x_o[..., :5].copy(), x_o[..., 5:10].copy(), injection(x_o, eta)
+def outputs(x_o: Array, eta: Array | None) -> tuple[Array, Array, Array]:
+    """What the observer publishes at a step: (eta_hat, nu_hat, f) with f from :func:`injection`.
+
+    ``eta=None`` (no measurement this step): f is evaluated at the estimate's pose eta_hat."""
+    return x_o[..., :5].copy(), x_o[..., 5:10].copy(), injection(x_o, x_o[..., :5] if eta is None else eta)

@@ -21,14 +21,18 @@ from uuv_common.model import (
     tau_5dof,
 )
 
-__all__ = ["PlantParams", "derivatives", "draw_perturbation", "step"]
+__all__ = ["PlantParams", "advance", "derivatives", "draw_perturbation", "out_of_domain", "step", "stop_reason"]
 
 Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class PlantParams:
-    """What the simulated vehicle is: true coefficients, ocean current in {n}, and the pitch guard."""
+    """What the simulated vehicle is: true coefficients, ocean current in {n}, and the pitch guard.
+
+    For a batch of runs (uuv_sim.batch) any field may carry one value per run along a leading axis:
+    vehicle coefficients of shape (B,), ``current_n`` (B, 3), ``pitch_guard`` (B,).
+    """
 
     vehicle: VehicleParams
     current_n: Array = field(default_factory=lambda: np.zeros(3))
@@ -53,19 +57,40 @@ def derivatives(t: float, x: Array, tau: Array, p: PlantParams) -> Array:
     return np.concatenate([eta_dot, force / mass(p.vehicle)], axis=-1)
 
 
+def advance(
+    x: Array, tau: Array, t: float, dt: float, p: PlantParams, *, method: Method = "rk4", substeps: int = 1
+) -> Array:
+    """Integrate the plant over ``[t, t + dt)`` with ``tau`` held, without the domain check of :func:`step`."""
+    return integrate(lambda ti, xi: derivatives(ti, xi, tau, p), t, x, dt, method=method, substeps=substeps)
+
+
+def out_of_domain(x: Array, pitch_guard: float | Array) -> NDArray[np.bool_]:
+    """Per run (over the leading axes): True where the state is non-finite or |pitch| reached the guard."""
+    bad: NDArray[np.bool_] = ~np.all(np.isfinite(x), axis=-1) | (np.abs(x[..., 3]) >= pitch_guard)
+    return bad
+
+
+def stop_reason(x: Array, t: float, pitch_guard: float | Array) -> str:
+    """Why the state ``x`` reached at time ``t`` stops the run ("" if it does not): non-finite, or the pitch guard."""
+    theta = x[..., 3]
+    if not np.all(np.isfinite(x)):
+        return f"plant state became non-finite at t = {t:.3f} s"
+    if np.any(np.abs(theta) >= pitch_guard):
+        return (
+            f"pitch {np.rad2deg(np.max(np.abs(theta))):.1f} deg reached the guard "
+            f"{np.rad2deg(pitch_guard):.1f} deg at t = {t:.3f} s: T(Theta) of eq. (3) is singular at 90 deg"
+        )
+    return ""
+
+
 def step(
     x: Array, tau: Array, t: float, dt: float, p: PlantParams, *, method: Method = "rk4", substeps: int = 1
 ) -> Array:
     """Advance the plant over ``[t, t + dt)`` with ``tau`` held; stop if pitch nears the T(Theta) singularity."""
-    x_next = integrate(lambda ti, xi: derivatives(ti, xi, tau, p), t, x, dt, method=method, substeps=substeps)
-    theta = x_next[..., 3]
-    if not np.all(np.isfinite(x_next)):
-        raise SimulationError(f"plant state became non-finite at t = {t + dt:.3f} s")
-    if np.any(np.abs(theta) >= p.pitch_guard):
-        raise SimulationError(
-            f"pitch {np.rad2deg(np.max(np.abs(theta))):.1f} deg reached the guard "
-            f"{np.rad2deg(p.pitch_guard):.1f} deg at t = {t + dt:.3f} s: T(Theta) of eq. (3) is singular at 90 deg"
-        )
+    x_next = advance(x, tau, t, dt, p, method=method, substeps=substeps)
+    reason = stop_reason(x_next, t + dt, p.pitch_guard)
+    if reason:
+        raise SimulationError(reason)
     return x_next
 
 

@@ -9,6 +9,7 @@ node receives, as ROS parameters, exactly the trajectory the offline runner eval
 
 from __future__ import annotations
 
+import math
 import re
 
 from uuv_reference.trajectory import Axis, Polynomial, Sinusoid, Trajectory
@@ -40,6 +41,8 @@ def axis_from_text(text: str) -> Axis:
             numbers = tuple(float(v) for v in m.group(2).split(","))
         except ValueError as err:
             raise ValueError(f"trajectory axis {text!r}: {m.group(0).strip()!r}: {err}") from err
+        if not all(math.isfinite(v) for v in numbers):
+            raise ValueError(f"trajectory axis {text!r}: {m.group(0).strip()!r}: expected finite numbers")
         if m.group(1) == "sin":
             if len(numbers) != 3:
                 raise ValueError(f"trajectory axis {text!r}: sin takes (A, omega, phase), got {len(numbers)} numbers")

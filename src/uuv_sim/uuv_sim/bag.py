@@ -144,14 +144,17 @@ def _payloads(rec: RunRecord) -> dict[str, Array]:
 
 
 def _present(rec: RunRecord) -> dict[str, NDArray[np.bool_]]:
-    """Which steps carry each topic: a topic whose record values at a step are all NaN is not written."""
+    """Which steps carry each topic: a topic whose record values at a step are all NaN is not written.
+
+    Except /clock and /uuv/measured_pose: the plant publishes both at every step, the pose as a NaN
+    "no fix" when the measurement is missing (uuv_common.faults), so the bag has it as the graph's has."""
 
     def some(*arrays: Array) -> NDArray[np.bool_]:
         return np.any(~np.isnan(np.hstack(arrays)), axis=1)
 
     return {
         "/clock": np.ones(len(rec), dtype=bool),
-        "/uuv/measured_pose": some(rec.eta),
+        "/uuv/measured_pose": np.ones(len(rec), dtype=bool),
         "/uuv/ground_truth": some(rec.eta_true, rec.nu_true),
         "/uuv/reference": some(rec.ref),
         "/uuv/estimate": some(rec.eta_hat, rec.nu_hat),

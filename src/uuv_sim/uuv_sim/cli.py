@@ -1,4 +1,5 @@
-"""Command-line tools: ``uuv-sim run`` (offline runner) and ``uuv-bag info|metrics|plot`` (any run directory).
+"""Command-line tools: ``uuv-sim run|study|campaign`` (offline runner) and ``uuv-bag info|metrics|plot`` (any run
+directory).
 
 Three layers, as evo does it: the parsers (one per tool, a subparser per command), a thin ``run_*(args)``
 per command returning an exit code, and the numerics in the library modules. :func:`sim_main` and
@@ -21,6 +22,7 @@ __all__ = ["bag_main", "bag_parser", "sim_main", "sim_parser"]
 
 EXIT_OK = 0
 EXIT_ERROR = 2
+EXIT_STOPPED = 3  # `uuv-sim run`: the run directory is complete, but a runtime guard stopped the run early
 _PROGRESS_EVERY = 1000  # steps between progress-bar updates
 
 # --------------------------------------------------------------------------------------------------------
@@ -38,7 +40,9 @@ def sim_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="uuv-sim", description="Offline runner of the UUV output-feedback SIL stack.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("run", parents=[common], help="simulate a scenario and write a run directory",
-                       description="Simulate SCENARIO and write OUT/run.yaml, bag/, metrics.json, figures/.")
+                       description="Simulate SCENARIO and write OUT/run.yaml, bag/, metrics.json, figures/. Exit "
+                       "codes: 0 completed; 2 rejected (scenario or OUT; nothing written); 3 a runtime guard "
+                       "(pitch guard, divergence detector) stopped the run: OUT is complete, the reason in it.")
     p.add_argument("scenario", type=Path, metavar="SCENARIO.yaml")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="run directory to create")
     p.add_argument("--duration", type=float, metavar="S", help="override sim.duration (s)")
@@ -54,6 +58,21 @@ def sim_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", nargs="+", metavar="GROUP", help="run only these groups")
     p.add_argument("--tables", action="store_true", help="only print the tables of an earlier study in DIR")
     p.set_defaults(func=run_study)
+    p = sub.add_parser("campaign", parents=[common], help="run (or resume) a Monte Carlo robustness campaign",
+                       description="Run the perturbation draws x currents x gain variants of CAMPAIGN.yaml in "
+                                   "batches and write DIR/runs.csv, summary.json, figures/ and worst/ (full run "
+                                   "directories of the worst k runs). Rerunning with the same DIR resumes.")
+    p.add_argument("campaign", type=Path, metavar="CAMPAIGN.yaml")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign directory (created or resumed)")
+    p.add_argument("--jobs", type=int, metavar="N", help="local worker processes (default: every core)")
+    p.add_argument("--cluster", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
+                   "(tcp://HOST:PORT) instead of local processes")
+    p.add_argument("--draws", type=int, metavar="N", help="override the campaign's number of draws")
+    p.add_argument("--duration", type=float, metavar="S", help="override the campaign's duration (s)")
+    p.add_argument("--no-figures", action="store_true", help="skip figures/")
+    p.add_argument("--tables", action="store_true", help="then print the markdown tables of DIR (per group: worst "
+                   "case and percentiles next to the paper's bounds, failures and the coefficients that drive them)")
+    p.set_defaults(func=run_campaign_cmd)
     return parser
 
 
@@ -141,13 +160,48 @@ def run_sim(args: argparse.Namespace) -> int:
     _say(args, f"  metrics.json: {rd.metrics_json} ({_summary_line(rd.metrics)})")
     if rd.figures:
         _say(args, f"  figures:      {rd.root / 'figures'} ({len(rd.figures)} PNGs)")
-    return EXIT_OK
+    return EXIT_OK if result.completed else EXIT_STOPPED
 
 
 def run_study(args: argparse.Namespace) -> int:
     from uuv_sim.study import study_main
 
     return study_main(args.out, jobs=args.jobs, only=args.only, tables_only=args.tables)
+
+
+def run_campaign_cmd(args: argparse.Namespace) -> int:
+    from uuv_sim.campaign import run_campaign
+
+    overrides: dict[str, Any] = {}
+    if args.draws is not None:
+        overrides["draws"] = args.draws
+    if args.duration is not None:
+        overrides["duration"] = args.duration
+    if args.jobs is not None and args.jobs < 1:
+        raise UUVError(f"--jobs {args.jobs}: expected a number of processes >= 1")
+    res = run_campaign(args.campaign, args.out, jobs=args.jobs, cluster=args.cluster, overrides=overrides,
+                       figures=not args.no_figures, quiet=args.quiet)
+    rate = f", {res.run_steps_per_s:,.0f} run-steps/s" if res.run_steps_per_s else ""
+    _say(args, f"campaign: {res.runs} runs ({res.ran_now} run now{rate}), {res.failed} stopped early; "
+               f"wrote {res.out}/runs.csv, summary.json" + ("" if args.no_figures else ", figures/")
+               + (", worst/" if res.summary["worst"] else "") + f" in {res.wall_s:.1f} s")
+    for g, s in res.summary["groups"].items():
+        ratio = s["bound_ratio"]["worst"]
+        _say(args, f"  {g}: {s['completed']}/{s['runs']} completed, {s['runs_meeting_every_bound']} within every "
+                   f"paper bound, worst bound ratio {'-' if ratio is None else f'{ratio:.3g}'}"
+                   + (f"; failures: {s['failure_reasons']}" if s["failed"] else ""))
+    if args.tables:
+        from uuv_sim.campaign import failure_drivers, markdown_tables, read_table
+
+        rows = read_table(res.out / "runs.csv")
+        print(markdown_tables(res.summary, rows))
+        drivers = failure_drivers(rows)
+        if drivers:
+            print("| coefficient | mean d, stopped runs | mean d, completed runs | correlation with stopping |")
+            print("|---|---|---|---|")
+            for name, ds, dc, r in drivers:
+                print(f"| {name} | {ds:+.3f} | {dc:+.3f} | {r:+.2f} |")
+    return EXIT_OK
 
 
 def _stamp(ns: int) -> str:

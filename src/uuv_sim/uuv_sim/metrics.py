@@ -24,7 +24,16 @@ from uuv_common.angles import wrap
 from uuv_common.model import rotation
 from uuv_sim.record import RunRecord
 
-__all__ = ["METRICS_FORMAT", "PAPER_BOUNDS", "PaperCase", "compute_metrics", "paper_case_for"]
+__all__ = [
+    "METRICS_FORMAT",
+    "PAPER_BOUNDS",
+    "QUANTITIES",
+    "PaperCase",
+    "assemble_metrics",
+    "compute_metrics",
+    "error_series",
+    "paper_case_for",
+]
 
 Array = NDArray[np.float64]
 PaperCase = Literal["no_current", "current"]
@@ -100,7 +109,7 @@ PAPER_BOUNDS: Final[dict[str, dict[str, dict[str, Any]]]] = {
 }
 
 #: name -> (unit, description); the order of the output.
-_QUANTITIES: Final[dict[str, tuple[str, str]]] = {
+QUANTITIES: Final[dict[str, tuple[str, str]]] = {
     "x_e": ("m", "x - x_R in {n} (eq. 8)"),
     "y_e": ("m", "y - y_R in {n} (eq. 8)"),
     "z_e": ("m", "z - z_R in {n} (eq. 8)"),
@@ -142,7 +151,7 @@ def paper_case_for(current_speed: float) -> PaperCase:
 
 
 def error_series(record: RunRecord) -> dict[str, Array]:
-    """Every quantity of :data:`_QUANTITIES` as a series over the record's steps (NaN where unknown)."""
+    """Every quantity of :data:`QUANTITIES` as a series over the record's steps (NaN where unknown)."""
     eta, nu, ref, eh, nh = record.eta_true, record.nu_true, record.ref, record.eta_hat, record.nu_hat
     p_e = eta[:, :3] - ref[:, :3]
     R = rotation(eta)
@@ -212,24 +221,49 @@ def compute_metrics(
     start = float(window[0])
     end = float(window[1]) if window[1] is not None else (float(t[-1]) if n else start)
     mask = (t_ns >= round(start * 1e9)) & (t_ns <= round(end * 1e9))
-    in_window = int(np.count_nonzero(mask))
     dt = float(np.median(np.diff(t))) if n > 1 else 0.0
+    series = error_series(record)
+    stats = {name: _stats(series[name][mask]) for name in QUANTITIES}
+    return assemble_metrics(
+        stats, paper_case=paper_case, steps=n, t_start=float(t[0]) if n else None,
+        t_end=float(t[-1]) if n else None, dt=dt, window=(start, end), window_steps=int(np.count_nonzero(mask)),
+        completed=completed, stop_reason=stop_reason,
+    )
+
+
+def assemble_metrics(
+    stats: dict[str, dict[str, Any]],
+    *,
+    paper_case: PaperCase,
+    steps: int,
+    t_start: float | None,
+    t_end: float | None,
+    dt: float,
+    window: tuple[float, float],
+    window_steps: int,
+    completed: bool | None,
+    stop_reason: str,
+) -> dict[str, Any]:
+    """The metrics document from the per-quantity window statistics (``samples``, ``max_abs``, ``rms``, ``min``,
+    ``max``): shared by :func:`compute_metrics` (one record) and the batch's online accumulation."""
+    if paper_case not in PAPER_BOUNDS:
+        raise ValueError(f"paper_case {paper_case!r}: expected one of {list(PAPER_BOUNDS)}")
+    start, end = window
     warnings = []
-    if in_window == 0:
-        last = float(t[-1]) if n else 0.0
+    if window_steps == 0:
+        last = t_end if t_end is not None else 0.0
         warnings.append(f"the window [{start:g}, {end:g}] s holds no step of the run (0 .. {last:g} s)")
     bounds = PAPER_BOUNDS[paper_case]
-    series = error_series(record)
     quantities: dict[str, Any] = {}
     met: list[str] = []
     failed: list[str] = []
     unknown: list[str] = []
-    for name, (unit, desc) in _QUANTITIES.items():
-        stats = _stats(series[name][mask])
+    for name, (unit, desc) in QUANTITIES.items():
+        st = stats[name]
         bound = bounds[_BODY_OF.get(name, name)]
-        meets = _meets(stats, bound)
+        meets = _meets(st, bound)
         counted = name not in _BODY_OF
-        quantities[name] = {"unit": unit, "definition": desc, **stats, "paper": bound, "meets": meets,
+        quantities[name] = {"unit": unit, "definition": desc, **st, "paper": bound, "meets": meets,
                             "counted": counted}
         if counted and ("abs_max" in bound or "min" in bound):
             (unknown if meets is None else met if meets else failed).append(name)
@@ -237,15 +271,15 @@ def compute_metrics(
         "format": METRICS_FORMAT,
         "paper_case": paper_case,
         "run": {
-            "steps": n,
-            "t_start_s": float(t[0]) if n else None,
-            "t_end_s": float(t[-1]) if n else None,
-            "duration_s": float(t[-1] - t[0]) + dt if n else 0.0,
+            "steps": steps,
+            "t_start_s": t_start,
+            "t_end_s": t_end,
+            "duration_s": float(t_end - t_start) + dt if steps and t_end is not None and t_start is not None else 0.0,
             "dt_s": dt,
             "completed": completed,
             "stop_reason": stop_reason,
         },
-        "window": {"start_s": start, "end_s": end, "steps": in_window},
+        "window": {"start_s": start, "end_s": end, "steps": window_steps},
         "frames": FRAME_NOTE,
         "quantities": quantities,
         "summary": {

@@ -7,6 +7,18 @@ when it starts, closes the bag at the end of the run (it knows ``n_steps``), on 
 that the bag always stays readable, and then finishes the run directory: ``metrics.json`` and
 ``figures/`` computed from the bag as read back, and ``run.yaml`` updated with what the graph did.
 
+It also listens to ``/uuv/status`` (see :mod:`uuv_common.lockstep`): when a node announces the end of the
+run (a runtime guard stopped it, or it failed) the recorder keeps recording until the graph has been quiet
+for ``QUIET_S`` (messages still in flight are kept), then closes the bag and writes the reason into
+run.yaml and metrics.json (``stop_reason``), with every node's end, rejected-message counts and counters.
+A message that is stale, off-grid or a duplicate of a recorded stamp (a late or duplicated pose) is not
+recorded, and counted (``not_recorded``): the bag holds one message per topic per step, as offline.
+
+On SIGINT or SIGTERM (as a process) it does not stop taking messages at once: the nodes are being stopped
+at the same moment, and what they published before is already on its way. It drains (keeps recording
+until no message came for ``QUIET_S``, at most ``CLOSE_AFTER_S``), then closes the bag. A second signal
+stops it at once (the bag is still finalized).
+
     python -m uuv_sim.recorder --ros-args --params-file PARAMS.yaml
 """
 
@@ -31,7 +43,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 
 from uuv_common import ros_conversions as rc
 from uuv_common.errors import UUVError
-from uuv_common.lockstep import DEFAULT_EXECUTOR, describe, make_executor, spin_until_done
+from uuv_common.lockstep import DEFAULT_EXECUTOR, PUBLISHER_OF, describe, make_executor, spin_until_done
 from uuv_sim.bag import TOPICS, BagWriter, load_bag
 from uuv_sim.record import RunRecord
 from uuv_sim.ros_params import load_setup
@@ -39,6 +51,16 @@ from uuv_sim.setup_run import RunSetup
 from uuv_sim.simulate import SimResult
 
 __all__ = ["KEEP_ALL_QOS", "RecorderNode", "finish_run_dir", "main"]
+
+#: The nodes of the loop (each announces its end on /uuv/status).
+LOOP_NODES = tuple(dict.fromkeys(PUBLISHER_OF.values()))
+#: After the end of the run is announced: close once no message came for this long (wall-clock s) and every
+#: loop node has announced its end, or once no message came for CLOSE_AFTER_S whatever the announcements.
+QUIET_S = 0.5
+CLOSE_AFTER_S = 3.0
+#: After the last step is recorded: wait at most this long for the nodes' final announcements (counts).
+FINAL_REPORTS_S = 2.0
+_FINAL = ("completed", "stopped", "failed", "ended")
 
 #: The offered QoS of every loop topic as rosbag2 metadata records it (see ros_conversions.loop_qos).
 KEEP_ALL_QOS = Qos(
@@ -84,6 +106,12 @@ class RecorderNode(Node):
         self.next_step = 0  # the first step not yet written
         self.counts = dict.fromkeys(TOPICS, 0)
         self.rejected = 0
+        self.reports: dict[str, dict[str, Any]] = {}  # the latest /uuv/status announcement of every node
+        self.end_announced: float | None = None  # when a node announced the end of the run
+        self.all_recorded: float | None = None  # when the last step was written
+        self.interrupted = False
+        self.draining: float | None = None  # when SIGINT / SIGTERM asked it to stop (main() only)
+        self.idle = False
         self.wall_start: float | None = None
         self.wall_end: float | None = None
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -96,9 +124,80 @@ class RecorderNode(Node):
         self.writer = BagWriter(self.run_dir / "bag", custom_data=custom, qos=KEEP_ALL_QOS).open()
         for topic, msgtype in TOPICS.items():
             self.create_subscription(rc.message_class(msgtype), topic, self._callback(topic), rc.loop_qos(), raw=True)
+        self.create_subscription(rc.message_class(rc.STATUS_TYPE), rc.STATUS, self._on_status, rc.status_qos())
         self.created = time.monotonic()
         self.idle = False
-        self.create_timer(0.5, self._check_idle, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.5, self._check_idle, clock=steady)
+        self.create_timer(0.05, self._check_closing, clock=steady)
+
+    def _on_status(self, msg: Any) -> None:
+        try:
+            doc = json.loads(msg.data)
+            node, event = str(doc["node"]), str(doc["event"])
+        except (ValueError, KeyError, TypeError):
+            self.get_logger().warning(f"ignored a malformed {rc.STATUS} message")
+            return
+        self.reports[node] = doc
+        if event in ("stopped", "failed") and self.end_announced is None:
+            self.end_announced = time.monotonic()
+            self.get_logger().info(f"{node} {event}: {doc.get('reason', '')}; recording what is still in flight")
+
+    def _finals(self) -> bool:
+        return all(self.reports.get(n, {}).get("event") in _FINAL for n in LOOP_NODES)
+
+    def _check_closing(self) -> None:
+        if self.done.done():
+            return
+        now = time.monotonic()
+        if self.draining is not None:
+            quiet = now - max(self.draining, self.wall_end or 0.0)
+            if quiet > QUIET_S or now - self.draining > CLOSE_AFTER_S:
+                self.done.set_result(False)
+            return
+        if self.all_recorded is not None:
+            if self._finals() or now - self.all_recorded > FINAL_REPORTS_S:
+                self.done.set_result(True)
+            return
+        if self.end_announced is not None:
+            quiet = now - max(self.end_announced, self.wall_end or 0.0)
+            if (quiet > QUIET_S and self._finals()) or quiet > CLOSE_AFTER_S:
+                self.done.set_result(True)
+
+    def stop_reason(self) -> str:
+        """Why the run ended early ("" if it completed): the cause the nodes announced, else what was seen.
+
+        A runtime guard's reason is the cause's own text (the offline runner's ``stop_reason``, word for word);
+        a failure is prefixed with ``failed:`` and the node that detected it."""
+        if self.n_steps and self.steps >= self.n_steps:
+            return ""
+        plant = self.reports.get("uuv_plant", {})
+        ends = [plant] if plant.get("event") in ("stopped", "failed") else []
+        ends += [r for r in self.reports.values() if r.get("event") in ("stopped", "failed")]
+        if ends:
+            first = ends[0]
+            cause = first.get("cause") or {"node": first.get("node"), "reason": first.get("reason")}
+            if first.get("event") == "stopped":
+                return str(cause.get("reason", ""))
+            return f"failed: {cause.get('node')}: {cause.get('reason', '')}"
+        what = f"after {self.steps} of {self.n_steps or '?'} steps"
+        if self.interrupted:
+            return f"interrupted (SIGINT or SIGTERM) {what}"
+        if self.idle:
+            return f"the graph went quiet {what} (no message for {self.idle_timeout:g} s; see the node logs)"
+        return f"the graph stopped {what} (see the node logs)"
+
+    def counters(self) -> dict[str, int]:
+        """The offline runner's counters (SimResult.counters) as the nodes announced them (empty without faults)."""
+        plant = (self.reports.get("uuv_plant") or {}).get("counters") or {}
+        if not plant:
+            return {}
+        out = {k: int(v) for k, v in sorted(plant.items())}
+        obs = (self.reports.get("uuv_observer") or {}).get("counters") or {}
+        for k in ("rejected_out_of_step", "rejected_no_fix"):
+            if k in obs:
+                out[k] = int(obs[k])
+        return out
 
     def _check_idle(self) -> None:
         """End the recording if the graph went quiet (a node failed or was stopped): the bag is kept."""
@@ -129,8 +228,8 @@ class RecorderNode(Node):
             self.counts[topic] += 1
             while len(self.pending.get(self.next_step, ())) == len(TOPICS):
                 self._write(self.next_step)
-            if self.n_steps and self.next_step >= self.n_steps and not self.done.done():
-                self.done.set_result(True)
+            if self.n_steps and self.next_step >= self.n_steps and self.all_recorded is None:
+                self.all_recorded = now
 
         return cb
 
@@ -170,6 +269,8 @@ class RecorderNode(Node):
             "not_recorded": self.rejected,
             "wall_time_s": wall,
             "real_time_factor": (sim / wall) if wall > 0 else None,
+            "nodes": {name: {k: r.get(k) for k in ("event", "step", "reason", "rejected", "counters")}
+                      for name, r in sorted(self.reports.items())},
         }
 
     def write_run_yaml(self, record: RunRecord | None, *, stop_reason: str = "") -> None:
@@ -180,9 +281,10 @@ class RecorderNode(Node):
             meta: dict[str, Any] = {"scenario": None}
         else:
             rec = record if record is not None else RunRecord.empty(0)
-            completed = record is not None and len(rec) >= self.setup.n_steps
+            completed = record is not None and len(rec) >= self.setup.n_steps and not stop_reason
             reason = stop_reason if record is not None else "running (the graph has not finished)"
-            meta = run_metadata(self.setup, SimResult(rec, completed, "" if completed else reason))
+            meta = run_metadata(self.setup, SimResult(rec, completed, "" if completed else reason,
+                                                      counters=self.counters()))
         meta.setdefault("run", {}).update(self.graph_info())
         tmp = self.run_dir / ".run.yaml.tmp"
         tmp.write_text(yaml.safe_dump(meta, sort_keys=False, width=120), encoding="utf-8")
@@ -196,9 +298,7 @@ def finish_run_dir(node: RecorderNode, *, figures: bool = True) -> dict[str, Any
 
     contents = load_bag(node.run_dir / "bag")
     rec = contents.record
-    reason = "" if node.n_steps and node.steps >= node.n_steps else (
-        f"the graph stopped after {node.steps} of {node.n_steps or '?'} steps (see the node logs)")
-    node.write_run_yaml(rec, stop_reason=reason)
+    node.write_run_yaml(rec, stop_reason=node.stop_reason())
     window, case, completed, stop_reason = metrics_options(read_run_yaml(node.run_dir))
     metrics = compute_metrics(rec, window=window, paper_case=case, completed=completed, stop_reason=stop_reason)
     write_json_atomic(node.run_dir / "metrics.json", metrics)
@@ -211,22 +311,52 @@ def finish_run_dir(node: RecorderNode, *, figures: bool = True) -> dict[str, Any
 
 
 def main(args: list[str] | None = None) -> int:
-    """Record until the run's last step, SIGINT or SIGTERM; then close the bag and finish the run directory."""
-    rclpy.init(args=args)
+    """Record until the run's last step, SIGINT or SIGTERM; then close the bag and finish the run directory.
+
+    Exit codes: 0 recorded to the end of the run (completed, or ended early by the nodes: the reason is in
+    run.yaml), 1 the graph went quiet without announcing an end or the run directory could not be finished,
+    2 the parameters or the scenario were rejected (nothing written), 130 interrupted."""
+    from rclpy.signals import SignalHandlerOptions
+
+    try:  # SIGINT / SIGTERM are ours (drain, then close), not rclpy's (which would stop taking messages at once)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as err:  # rclpy's RCLError: e.g. a params file that does not parse
+        print(f"error: cannot start: {err}", file=sys.stderr)
+        return 2
     node: RecorderNode | None = None
     code = 0
+
+    def on_signal(signum: int, frame: Any) -> None:
+        if node is None or node.draining is not None or node.done.done():
+            raise KeyboardInterrupt  # a second signal: stop now (the bag is still finalized)
+        node.interrupted = True
+        node.draining = time.monotonic()
+        node.get_logger().warning(f"{signal.Signals(signum).name}: recording what is still in flight, then "
+                                  "closing the bag")
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     try:
-        node = RecorderNode()
+        try:
+            node = RecorderNode()
+        except UUVError as err:
+            print(f"error: {err}", file=sys.stderr)
+            if rclpy.ok():
+                rclpy.try_shutdown()
+            return 2
         executor = make_executor(node.executor_kind)
         executor.add_node(node)
         node.get_logger().info(f"recording to {node.run_dir / 'bag'}")
         spin_until_done(executor, node.done, node.context)
-        if not node.done.done():
-            code = 130  # the context was shut down by SIGINT / SIGTERM
+        if node.interrupted or not node.done.done():
+            code = 130  # SIGINT / SIGTERM
+            node.interrupted = True
         elif node.idle:
             code = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
+        if node is not None:
+            node.interrupted = True
     except UUVError as err:
         print(f"error: {err}", file=sys.stderr)
         code = 1

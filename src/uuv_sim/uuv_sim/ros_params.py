@@ -5,6 +5,11 @@ can never disagree: the plant gets the TRUE (perturbed) coefficients, the curren
 the observer and the controller get the NOMINAL coefficients and their gains; the reference gets the
 trajectory (as exact text, see :mod:`uuv_reference.trajectory_text`); every node gets ``use_sim_time``,
 ``dt_ns``, ``n_steps`` and the timeouts. Floats are written with ``repr``, so they load back bit for bit.
+The plant also gets the measurement channel's faults (``faults.*``, resolved by
+:func:`uuv_sim.setup_run.faults_of`) and the controller the divergence detector (``guards.*``).
+
+The scenario is validated (schema and the feasibility condition (5)) before anything is written; a
+rejection prints one ``error:`` line naming file, key, value and expectation and exits with status 2.
 
     python -m uuv_sim.ros_params config/scenarios/paper_helix.yaml --duration 30 --out params.yaml
 """
@@ -13,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 from collections.abc import Sequence
@@ -22,11 +28,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from uuv_common.config import load_scenario
+from uuv_common.config import load_scenario, safe_load
 from uuv_common.errors import ConfigError, UUVError
-from uuv_common.lockstep import default_wait_for_subscribers
+from uuv_common.lockstep import OWNER_GRACE_S, default_wait_for_subscribers
 from uuv_reference.trajectory_text import trajectory_to_text
-from uuv_sim.setup_run import RunSetup, build_setup
+from uuv_sim.setup_run import RunSetup, build_setup, divergence_guard_of, faults_of
 
 __all__ = ["NODES", "load_setup", "main", "node_parameters", "parse_overrides", "write_params"]
 
@@ -43,7 +49,7 @@ def parse_overrides(
         if not sep or not key:
             raise ConfigError(f"override {item!r}: expected KEY=VALUE, e.g. sim.duration=30")
         try:
-            out[key.strip()] = yaml.safe_load(value)
+            out[key.strip()] = safe_load(value)
         except yaml.YAMLError as err:
             raise ConfigError(f"override {item!r}: VALUE is not YAML: {err}") from err
     if duration is not None:
@@ -54,7 +60,8 @@ def parse_overrides(
 
 
 def load_setup(scenario: str | Path, overrides: dict[str, Any] | None = None) -> RunSetup:
-    return build_setup(load_scenario(scenario, overrides=overrides))
+    """Validate and resolve a scenario file exactly as the offline runner does (schema, then feasibility (5))."""
+    return build_setup(load_scenario(scenario, overrides=overrides), source=str(scenario))
 
 
 def _floats(a: Any) -> list[float]:
@@ -100,6 +107,13 @@ def node_parameters(
         "substeps": int(sc.sim.substeps),
         "initial": {"eta": _floats(setup.x0[:5]), "nu": _floats(setup.x0[5:])},
     }
+    fp = faults_of(sc)
+    if fp is not None:
+        plant["faults"] = {
+            "seed": int(fp.seed), "pose_drop": float(fp.pose_drop), "pose_delay": float(fp.pose_delay),
+            "delay_steps": int(fp.delay_steps), "pose_duplicate": float(fp.pose_duplicate),
+            "noise_std": _floats(fp.noise_std), "start_step": int(fp.start_step),
+        }
     o = setup.observer
     observer = {
         **common,
@@ -118,12 +132,17 @@ def node_parameters(
         "lambda": _floats(c.lam), "alpha": _floats(c.alpha), "eta": _floats(c.eta_reach),
         "uncertainty_bound": float(c.bound),
     }
+    guard = divergence_guard_of(sc)
+    if guard is not None:
+        controller["guards"] = {"max_position_error_m": float(guard.max_error), "grace_s": float(guard.grace_s)}
     tx, ty, tz = trajectory_to_text(setup.trajectory)
     reference = {**common, "trajectory": {"x": tx, "y": ty, "z": tz}}
     params = {"uuv_plant": plant, "uuv_reference": reference, "uuv_observer": observer, "uuv_controller": controller}
     if recorder:
         params["uuv_recorder"] = {
             **common,
+            # idle: longer than the nodes' step timeout plus the grace the plant gives itself to end the run
+            "step_timeout_s": float(step_timeout_s) + OWNER_GRACE_S,
             "scenario_file": str(Path(scenario_file).resolve()) if scenario_file is not None else "",
             "overrides": json.dumps(overrides or {}, sort_keys=True),
             "run_dir": str(run_dir) if run_dir is not None else "",
@@ -171,7 +190,10 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, help="override the perturbation seed")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override any scenario key, VALUE as YAML (repeatable), e.g. --set controller.A=[1,1,1]")
-    ap.add_argument("--run-dir", help="the recorder's output run directory")
+    ap.add_argument("--run-dir", help="the recorder's output run directory (checked: it must not exist, or be a "
+                    "run directory with --overwrite, and not be inside the source tree)")
+    ap.add_argument("--overwrite", action="store_true", help="with --run-dir: an existing run directory may be "
+                    "replaced (the caller removes it)")
     ap.add_argument("--step-timeout", type=float, default=10.0, help="wall-clock s an input may be late (10)")
     ap.add_argument("--startup-timeout", type=float, default=60.0, help="wall-clock s to wait for the peers (60)")
     ap.add_argument("--executor", choices=("events", "single"), help="executor of every node (default: events)")
@@ -182,8 +204,16 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        for name in ("step_timeout", "startup_timeout"):
+            value = getattr(args, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"--{name.replace('_', '-')} {value!r}: expected a finite number of seconds > 0")
         overrides = parse_overrides(args.set, duration=args.duration, seed=args.seed)
         setup = load_setup(args.scenario, overrides)
+        if args.run_dir:
+            from uuv_sim.rundir import check_out
+
+            check_out(args.run_dir, overwrite=args.overwrite)
         params = node_parameters(setup, scenario_file=args.scenario, overrides=overrides, run_dir=args.run_dir,
                                  step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout,
                                  executor=args.executor, recorder=not args.no_recorder)

@@ -4,6 +4,12 @@
 at the end, so a failure (or Ctrl-C) never leaves a half-made run directory under the requested name.
 metrics.json and figures/ are computed from the bag as read back, exactly as ``uuv-bag metrics`` and
 ``uuv-bag plot`` recompute them, so the files agree with any later recomputation.
+
+Outputs go only under the chosen directory: :func:`check_out` refuses a directory inside the source tree
+(``src/``, ``config/``, ``scripts/``, ``test/``, ``.git/``, ``.venv/`` of this repository), and replaces an
+existing directory (``overwrite=True``) only if it is a run directory (it has ``run.yaml``) or empty, so a
+mistyped ``--out ~ --overwrite`` cannot delete anything else. Temporary directories are hidden siblings in
+the output's parent, removed on success and on failure.
 """
 
 from __future__ import annotations
@@ -146,6 +152,7 @@ def run_metadata(
             "sim_time_s": float(n * setup.dt),
             "wall_time_s": wall_time_s,
             "source": "offline runner (uuv_sim.simulate)",
+            "counters": dict(result.counters),
         },
         "bag": {"path": "bag", "storage": "mcap", "topics": dict(TOPICS)},
         "software": software if software is not None else software_versions(),
@@ -174,8 +181,13 @@ def metrics_options(run_yaml: dict[str, Any] | None) -> tuple[tuple[float, float
     m = sc.get("metrics") or {}
     cur = sc.get("current") or {}
     run = run_yaml.get("run") or {}
-    window = (float(m.get("steady_state_start", 300.0)), m.get("steady_state_end"))
-    return window, paper_case_for(float(cur.get("speed", 0.0))), run.get("completed"), str(run.get("stop_reason", ""))
+    try:
+        end = m.get("steady_state_end")
+        window = (float(m.get("steady_state_start", 300.0)), None if end is None else float(end))
+        case = paper_case_for(float(cur.get("speed", 0.0)))
+    except (TypeError, ValueError, AttributeError) as err:
+        raise RunDirError(f"run.yaml: scenario.metrics / scenario.current: {err}: expected numbers") from err
+    return window, case, run.get("completed"), str(run.get("stop_reason", ""))
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
@@ -185,11 +197,37 @@ def write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
+#: Top-level folders of this repository that a run directory must never be written into.
+_PROTECTED = ("src", "config", "scripts", "test", ".git", ".venv")
+
+
+def _repo_root() -> Path | None:
+    """The source checkout this package runs from (editable install), if it is one."""
+    root = Path(__file__).resolve().parents[3]
+    return root if (root / "src" / "uuv_sim").is_dir() and (root / "config").is_dir() else None
+
+
 def check_out(out: str | Path, *, overwrite: bool) -> Path:
-    """Refuse an existing ``out`` unless ``overwrite``; call before a long run to fail early."""
+    """Check an output directory before a long run (fail early): refuse it inside the source tree; refuse an
+    existing one unless ``overwrite``, and even then unless it is a run directory (has run.yaml) or empty."""
     p = Path(out)
-    if p.exists() and not overwrite:
-        raise RunDirError(f"{p}: exists already; pass --overwrite (overwrite=True) to replace it")
+    resolved = p.resolve()
+    root = _repo_root()
+    if root is not None:
+        for name in _PROTECTED:
+            if resolved == root / name or (root / name) in resolved.parents:
+                raise RunDirError(f"{p}: resolves into the repository's {name}/ ({resolved}); write runs "
+                                  f"elsewhere (e.g. {root / 'runs'})")
+        if resolved == root or resolved in root.parents:
+            raise RunDirError(f"{p}: is the repository or one of its parents; give a run directory of its own")
+    if p.exists() or p.is_symlink():
+        if not overwrite:
+            raise RunDirError(f"{p}: exists already; pass --overwrite (overwrite=True) to replace it")
+        if not p.is_dir() or p.is_symlink():
+            raise RunDirError(f"{p}: exists and is not a directory; not replacing it")
+        if not (p / "run.yaml").is_file() and any(p.iterdir()):
+            raise RunDirError(f"{p}: exists and is not a run directory (no run.yaml); not replacing it, even "
+                              "with --overwrite")
     return p
 
 
@@ -248,6 +286,7 @@ def _move_into_place(tmp: Path, final: Path, *, overwrite: bool) -> None:
             raise RunDirError(f"{final}: cannot move the finished run into place: {err}") from err
     if not overwrite:
         raise RunDirError(f"{final}: appeared while the run was written; not overwriting")
+    check_out(final, overwrite=True)  # still a run directory (or empty)?
     trash = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".old", dir=final.parent))
     old = trash / final.name
     try:

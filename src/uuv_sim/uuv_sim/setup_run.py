@@ -9,14 +9,23 @@ from numpy.typing import NDArray
 
 from uuv_common.config import Scenario
 from uuv_common.errors import ConfigError
+from uuv_common.faults import FaultParams
 from uuv_common.model import VehicleParams
-from uuv_controller.controller import ControllerParams
+from uuv_controller.controller import ControllerParams, DivergenceGuard
 from uuv_observer.observer import ObserverParams
 from uuv_plant.plant import PlantParams, draw_perturbation
 from uuv_reference.reference import check_feasible
 from uuv_reference.trajectory import Axis, Polynomial, Sinusoid, Trajectory, helix, line
 
-__all__ = ["RunSetup", "build_setup", "perturbation_of", "trajectory_of"]
+__all__ = [
+    "RunSetup",
+    "build_setup",
+    "check_reference",
+    "divergence_guard_of",
+    "faults_of",
+    "perturbation_of",
+    "trajectory_of",
+]
 
 Array = NDArray[np.float64]
 
@@ -36,6 +45,27 @@ class RunSetup:
     dt: float
     dt_ns: int
     n_steps: int
+
+
+def faults_of(scenario: Scenario) -> FaultParams | None:
+    """The measurement channel's faults (None when the scenario configures none): the seed is
+    ``faults.seed`` or the scenario seed, the start time a step number (the first step with t_k >= start_s)."""
+    f = scenario.faults
+    if not f.enabled:
+        return None
+    dt_ns = scenario.dt_ns
+    start_step = -(-round(f.start_s * 1e9) // dt_ns)  # ceil, in integer nanoseconds
+    return FaultParams(
+        seed=scenario.seed if f.seed is None else f.seed, pose_drop=f.pose_drop, pose_delay=f.pose_delay,
+        delay_steps=f.delay_steps, pose_duplicate=f.pose_duplicate, noise_std=np.array(f.pose_noise_std),
+        start_step=start_step,
+    )
+
+
+def divergence_guard_of(scenario: Scenario) -> DivergenceGuard | None:
+    """The divergence detector of ``guards`` (None when ``max_position_error_m`` is null)."""
+    g = scenario.guards
+    return None if g.max_position_error_m is None else DivergenceGuard(g.max_position_error_m, g.grace_s)
 
 
 def perturbation_of(scenario: Scenario) -> dict[str, float]:
@@ -62,10 +92,9 @@ def trajectory_of(scenario: Scenario) -> Trajectory:
     return Trajectory(axis(ref.x), axis(ref.y), axis(ref.z))
 
 
-def build_setup(scenario: Scenario, *, source: str = "scenario") -> RunSetup:
-    """Resolve a scenario; a reference that violates the feasibility condition (5) is a ConfigError."""
-    assert scenario.vehicle.coefficients is not None
-    trajectory = trajectory_of(scenario)
+def check_reference(scenario: Scenario, trajectory: Trajectory | None = None, *, source: str = "scenario") -> None:
+    """Raise ConfigError if the scenario's reference violates the feasibility condition (5) over its duration."""
+    trajectory = trajectory_of(scenario) if trajectory is None else trajectory
     lim = scenario.limits
     feasible = check_feasible(trajectory, duration=scenario.sim.duration, min_turn_radius=lim.min_turn_radius,
                               max_pitch=float(np.deg2rad(lim.max_pitch_deg)))
@@ -75,7 +104,19 @@ def build_setup(scenario: Scenario, *, source: str = "scenario") -> RunSetup:
             f"{feasible.reason} (limits.min_turn_radius = {lim.min_turn_radius:g} m, "
             f"limits.max_pitch_deg = {lim.max_pitch_deg:g} deg)"
         )
+
+
+def build_setup(scenario: Scenario, *, source: str = "scenario", check_feasibility: bool = True) -> RunSetup:
+    """Resolve a scenario; a reference that violates the feasibility condition (5) is a ConfigError.
+
+    ``check_feasibility=False`` skips that check (about 0.2 s for 1000 s) for a caller that has made it once
+    for many scenarios sharing reference, limits and duration (a campaign)."""
+    assert scenario.vehicle.coefficients is not None
+    trajectory = trajectory_of(scenario)
+    if check_feasibility:
+        check_reference(scenario, trajectory, source=source)
     nominal = VehicleParams(**scenario.vehicle.coefficients)
+
     delta = perturbation_of(scenario)
     true = nominal.perturbed(delta)
     cur = scenario.current
