@@ -53,6 +53,7 @@ __all__ = [
     "predict",
     "predict_derivatives",
     "step",
+    "velocity_dynamics",
 ]
 
 Array = NDArray[np.float64]
@@ -86,11 +87,9 @@ def injection(x_o: Array, eta: Array) -> Array:
     return ned_to_body(eta, gamma2_hat * np.sign(z))
 
 
-def derivatives(t: float, x_o: Array, eta: Array, tau: Array, p: ObserverParams) -> Array:
-    """Right-hand side of (28) with the low-pass injection and adaptive gains (see module docstring)."""
-    eta_hat, nu_hat, gamma2_hat, z = x_o[..., :5], x_o[..., 5:10], x_o[..., 10:15], x_o[..., 15:20]
-    s1 = p.gamma1 * np.sign(eta_error(eta, eta_hat))
-    eta_hat_dot = body_to_ned(eta, nu_hat) + s1
+def velocity_dynamics(x_o: Array, eta: Array, tau: Array, p: ObserverParams) -> Array:
+    """nu_hat' of (28): M^-1 (-C(nu_hat) nu_hat - D(nu_hat) nu_hat - g(eta) + tau + f), f of (29) taken at eta."""
+    nu_hat = x_o[..., 5:10]
     force = (
         -coriolis(nu_hat, p.vehicle)
         - damping(nu_hat, p.vehicle)
@@ -98,7 +97,15 @@ def derivatives(t: float, x_o: Array, eta: Array, tau: Array, p: ObserverParams)
         + tau_5dof(tau)
         + injection(x_o, eta)
     )
-    nu_hat_dot = force / mass(p.vehicle)
+    return force / mass(p.vehicle)
+
+
+def derivatives(t: float, x_o: Array, eta: Array, tau: Array, p: ObserverParams) -> Array:
+    """Right-hand side of (28) with the low-pass injection and adaptive gains (see module docstring)."""
+    eta_hat, nu_hat, gamma2_hat, z = x_o[..., :5], x_o[..., 5:10], x_o[..., 10:15], x_o[..., 15:20]
+    s1 = p.gamma1 * np.sign(eta_error(eta, eta_hat))
+    eta_hat_dot = body_to_ned(eta, nu_hat) + s1
+    nu_hat_dot = velocity_dynamics(x_o, eta, tau, p)
     gamma2_dot = -p.eps0 * gamma2_hat + p.eps1 * np.abs(z)
     z_dot = (s1 - z) / p.T0
     return np.concatenate([eta_hat_dot, nu_hat_dot, gamma2_dot, z_dot], axis=-1)
@@ -107,15 +114,8 @@ def derivatives(t: float, x_o: Array, eta: Array, tau: Array, p: ObserverParams)
 def predict_derivatives(t: float, x_o: Array, tau: Array, p: ObserverParams) -> Array:
     """Right-hand side without a measurement: no gamma1 injection, z and gamma2_hat held, eta_hat for eta."""
     eta_hat, nu_hat = x_o[..., :5], x_o[..., 5:10]
-    force = (
-        -coriolis(nu_hat, p.vehicle)
-        - damping(nu_hat, p.vehicle)
-        - restoring(eta_hat, p.vehicle)
-        + tau_5dof(tau)
-        + injection(x_o, eta_hat)
-    )
     zero = np.zeros_like(eta_hat)
-    return np.concatenate([body_to_ned(eta_hat, nu_hat), force / mass(p.vehicle), zero, zero], axis=-1)
+    return np.concatenate([body_to_ned(eta_hat, nu_hat), velocity_dynamics(x_o, eta_hat, tau, p), zero, zero], axis=-1)
 
 
 def predict(
