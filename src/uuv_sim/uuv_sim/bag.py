@@ -37,7 +37,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from uuv_common.errors import UUVError
-from uuv_common.frames import BODY_FRAME, WORLD_FRAME
+from uuv_common.frames import BODY_FRAME, WORLD_FRAME, euler_from_quaternion, quaternion_from_euler
 from uuv_common.ros_conversions import TOPIC_TYPES
 from uuv_sim.record import RunRecord
 
@@ -98,23 +98,17 @@ class BagError(UUVError):
 
 
 # --------------------------------------------------------------------------------------------------------
-# quaternions (vectorized forms of uuv_common.frames, bit-identical to it: tested)
+# quaternions: uuv_common.frames' mapping, shaped as (N, 4) columns for whole records
 
 
 def quaternions_from_euler(theta: Array, psi: Array) -> Array:
-    """(N, 4) quaternions (x, y, z, w) of roll = 0, pitch theta, yaw psi (ZYX): ``frames.quaternion_from_euler``."""
-    ct, st = np.cos(0.5 * theta), np.sin(0.5 * theta)
-    cp, sp = np.cos(0.5 * psi), np.sin(0.5 * psi)
-    return np.stack([-sp * st, cp * st, sp * ct, cp * ct], axis=-1)
+    """(N, 4) quaternions (x, y, z, w) of roll = 0, pitch theta, yaw psi: ``frames.quaternion_from_euler``."""
+    return np.stack(quaternion_from_euler(theta, psi), axis=-1)
 
 
 def euler_from_quaternions(q: Array) -> tuple[Array, Array]:
     """(theta, psi) of (N, 4) quaternions (x, y, z, w): ``frames.euler_from_quaternion``, roll discarded."""
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    s = 2.0 * (w * y - z * x)
-    theta = np.arcsin(np.clip(s, -1.0, 1.0))
-    psi = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return theta, psi
+    return euler_from_quaternion(q[..., 0], q[..., 1], q[..., 2], q[..., 3])
 
 
 # --------------------------------------------------------------------------------------------------------
