@@ -374,24 +374,24 @@ class LockstepNode(Node):
             want = sorted({n for t, n in self._want_subs if t == topic})
             if pub is None:
                 raise LockstepError(f"{self.get_name()}: waits for subscribers of {topic} but does not publish it")
-            infos = [i for i in self.get_subscriptions_info_by_topic(pub.topic_name) if i.node_name != self.get_name()]
-            seen = sorted({i.node_name for i in infos})
-            absent = [n for n in want if n not in seen]
-            matched = pub.get_subscription_count()
-            if absent or matched < len(infos):
-                problems.append(f"{topic}: waiting for subscriber(s) {', '.join(absent) or '-'} (in the graph: "
-                                f"{', '.join(seen) or 'none'}; matched {matched} of {len(infos)})")
+            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+            problems += self._unmatched(topic, "subscriber", want, infos, pub.get_subscription_count())
         for topic in sorted({t for t, _ in self._want_pubs}):
             sub = self._subs_by_topic[topic]
             want = sorted({n for t, n in self._want_pubs if t == topic})
-            infos = [i for i in self.get_publishers_info_by_topic(sub.topic_name) if i.node_name != self.get_name()]
-            seen = sorted({i.node_name for i in infos})
-            absent = [n for n in want if n not in seen]
-            matched = sub.get_publisher_count()
-            if absent or matched < len(infos):
-                problems.append(f"{topic}: waiting for publisher(s) {', '.join(absent) or '-'} (in the graph: "
-                                f"{', '.join(seen) or 'none'}; matched {matched} of {len(infos)})")
+            infos = self.get_publishers_info_by_topic(sub.topic_name)
+            problems += self._unmatched(topic, "publisher", want, infos, sub.get_publisher_count())
         return problems
+
+    def _unmatched(self, topic: str, kind: str, want: list[str], infos: list[Any], matched: int) -> list[str]:
+        """[] when every wanted peer is in the graph and every peer in the graph is matched, else one line."""
+        infos = [i for i in infos if i.node_name != self.get_name()]
+        seen = sorted({i.node_name for i in infos})
+        absent = [n for n in want if n not in seen]
+        if not absent and matched >= len(infos):
+            return []
+        return [(f"{topic}: waiting for {kind}(s) {', '.join(absent) or '-'} (in the graph: "
+                f"{', '.join(seen) or 'none'}; matched {matched} of {len(infos)})")]
 
     def _poll_peers(self) -> None:
         if self.done.done():
