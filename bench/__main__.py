@@ -40,6 +40,22 @@ def repeated(kind: str, repeats: int, *args: str, key: str) -> dict[str, Any]:
     return out
 
 
+def median_run(kind: str, repeats: int, *args: str, key: str = "real_time_factor") -> dict[str, Any]:
+    """The repeat whose ``key`` is the median of ``repeats`` fresh runs (nested figures such as a trace
+    breakdown cannot be median-ed field by field), with every repeat's ``key``."""
+    runs = []
+    for _ in range(repeats):
+        runs.append(measure(kind, *args))
+        print(f"  {kind} {' '.join(args)}: {runs[-1].get(key)} {key}", file=sys.stderr, flush=True)
+    ok = [r for r in runs if r.get(key) is not None]
+    if not ok:
+        raise SystemExit(f"bench: {kind} {' '.join(args)} gave no {key}: {runs[-1].get('tail', '')}")
+    out = dict(sorted(ok, key=lambda r: r[key])[len(ok) // 2])
+    out["repeats"] = [r.get(key) for r in runs]
+    out["command"] = f"python -m bench.measure {kind} {' '.join(args)}".strip()
+    return out
+
+
 def machine() -> dict[str, Any]:
     import numpy as np
 
@@ -71,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--quick", action="store_true", help="short horizons (a smoke run, not for the docs)")
-    p.add_argument("--graph", action="store_true", help="also time the ROS graph (scripts/run.sh)")
+    p.add_argument("--no-graph", action="store_true", help="skip the ROS graph figures")
     p.add_argument("--out", type=Path, default=REPO / "docs" / "performance.md")
     p.add_argument("--note", default="", help="a sentence added to the provisional banner (e.g. idle spot checks)")
     p.add_argument("--render-only", action="store_true", help="only rewrite the report from bench/results.json")
@@ -92,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     single_steps = 5_000 if q else 100_000
     res["single"] = repeated("single", r, "--steps", str(single_steps), key="steps_per_s")
     res["profile"] = measure("profile", "--steps", "2000")
+    res["profile_batch"] = measure("profile", "--runs", "1000", "--steps", "100" if q else "300")
     bsteps = 300 if q else 1000
     res["batch_runs"] = [repeated("batch", r, "--runs", str(b), "--steps", str(bsteps), key="run_steps_per_s")
                          for b in ((1, 10, 100, 1000) if q else (1, 10, 100, 300, 1000, 3000))]
@@ -100,7 +117,14 @@ def main(argv: list[str] | None = None) -> int:
     cdraws, cdur = (10, 10.0) if q else (200, 100.0)
     res["campaign"] = [repeated("campaign", r, "--jobs", str(j), "--draws", str(cdraws), "--duration", str(cdur),
                                 key="run_steps_per_s") for j in (1, 2)]
-    res["graph"] = measure("graph", "--duration", "20" if q else "100") if a.graph else None
+    if not a.no_graph:
+        gdur = "20" if q else "100"
+        res["graph"] = median_run("graph", r, "--duration", gdur)
+        res["graph_single"] = median_run("graph", 1, "--duration", gdur, "--executor", "single")
+        res["inprocess"] = median_run("inprocess", r, "--duration", gdur)
+        res["hop"] = measure("hop", "--round-trips", "1000" if q else "5000")
+        res["codec"] = measure("codec", "--runs", "2000" if q else "20000")
+        res["corework"] = measure("corework", "--runs", "500" if q else "3000")
     res["machine"]["loadavg_end"] = Path("/proc/loadavg").read_text().split()[:3]
     (REPO / "bench" / "results.json").write_text(json.dumps(res, indent=1) + "\n")
     from bench.report import render

@@ -60,11 +60,15 @@ def render(res: dict[str, Any]) -> str:
     if rob:
         a(f"| the 1000-draw robustness campaign, 2 processes, chunks of {rob['chunk_runs']} runs | - | "
           f"{_n(rob['run_steps_per_s'])} | {rob['runs']} runs x 1000 s in {rob['wall_s'] / 60:.1f} min, load {rob['load']} |")
-    if g and g.get("available") and g.get("real_time_factor"):
+    if g and g.get("real_time_factor"):
         a(f"| ROS graph, real-time factor, nodes in separate processes | >= 20x | {g['real_time_factor']:.1f}x | "
           f"{'met' if g['real_time_factor'] >= 20 else '**missed**'} |")
+        ip = res.get("inprocess")
+        if ip and ip.get("real_time_factor"):
+            a(f"| ROS graph, real-time factor, every node and the recorder in one process | - | "
+              f"{ip['real_time_factor']:.1f}x | - |")
     else:
-        a("| ROS graph, real-time factor | >= 20x | see [the graph section](#ros-graph-hook) | - |")
+        a("| ROS graph, real-time factor | >= 20x | not measured (`--no-graph`) | - |")
     a("")
     a("## Offline single run (`uuv_sim.simulate.simulate`)")
     a("")
@@ -96,6 +100,16 @@ def render(res: dict[str, Any]) -> str:
     a("")
     a(BATCH_NOTES)
     a("")
+    pb = res.get("profile_batch")
+    if pb:
+        a(f"Profile (`python -m bench.measure profile --runs {pb['runs']} --steps {pb['steps']}`): "
+          f"{pb['profiled_s_per_step'] * 1e3:.1f} ms per batched step of {pb['runs']} runs under the profiler. "
+          "Top functions by own time:")
+        a("")
+        a("```")
+        a(pb["text"])
+        a("```")
+        a("")
     a("## Campaigns (`uuv-sim campaign`, end to end)")
     a("")
     a(f"A campaign of {camp1['runs']} runs ({camp1['runs'] // 2} draws x 2 currents) of {camp1['duration_s']:g} s "
@@ -123,25 +137,121 @@ def render(res: dict[str, Any]) -> str:
         a("")
     a(CAMPAIGN_NOTES)
     a("")
-    a('<a id="ros-graph-hook"></a>')
-    a("## ROS graph (hook)")
-    a("")
-    if g is None:
-        a(GRAPH_HOOK)
-    else:
-        a(f"`python -m bench.measure graph --duration {g.get('duration_s'):g}` (scripts/run.sh: plant, reference, "
-          f"observer, controller and recorder each in its own process, EventsExecutor): real-time factor "
-          f"**{g.get('real_time_factor')}** for {g.get('duration_s'):g} s of the paper helix "
-          f"(wall {g.get('wall_s', 0):.1f} s with process start-up; largest node process "
-          f"{g.get('peak_rss_children_mib', 0):.0f} MiB peak RSS); one measurement, "
-          f"{g.get('measured', 'see bench/results.json')}. The issue's target is 20x.")
-        a("")
-        a(GRAPH_HOOK)
-    a("")
+    if g:
+        L.extend(render_graph(res))
     return "\n".join(L) + "\n"
 
 
 PROFILE_CMD = "python -m bench.measure profile --steps 2000"
+
+
+def _us(st: dict[str, Any]) -> str:
+    return f"{st['mean_us']:,.0f} | {st['median_us']:,.0f} | {st['p90_us']:,.0f}"
+
+
+def render_graph(res: dict[str, Any]) -> list[str]:
+    """The ROS graph section: real-time factors, the per-hop breakdown, CPU and memory per process, and
+    the per-message costs that bound it."""
+    g, gs, ip, hop, codec = (res.get(k) for k in ("graph", "graph_single", "inprocess", "hop", "codec"))
+    L: list[str] = []
+    a = L.append
+    a('<a id="ros-graph"></a>')
+    a("## ROS graph (lockstep, the 1000 s paper helix's first 100 s)")
+    a("")
+    a("| configuration | real-time factor | repeats | command |")
+    a("|---|---|---|---|")
+    for label, x in (("separate processes (scripts/run.sh), EventsExecutor", g),
+                      ("separate processes, SingleThreadedExecutor", gs),
+                      ("one process, one EventsExecutor (nodes + recorder)", ip)):
+        if x:
+            reps = ", ".join(f"{v:.2f}" for v in x["repeats"] if v is not None)
+            a(f"| {label} | **{x['real_time_factor']:.2f}** | {reps} | `{x['command']}` |")
+    a("")
+    t = g["trace"]
+    cp, period = t["critical_path"], t["step_period"]
+    a(f"### Where a step goes (separate processes; the median repeat, {t['steps']:,} steps after the first 100)")
+    a("")
+    a("Every node traced its receipts and publishes on CLOCK_MONOTONIC (`scripts/run.sh --trace`, "
+      "uuv_common/steptrace.py); a step k -> k+1 is the chain below, and the segment means add up to the "
+      "mean step period.")
+    a("")
+    a("| segment of the critical path | mean us | median us | p90 us |")
+    a("|---|---|---|---|")
+    for label, st in cp.items():
+        a(f"| {label} | {_us(st)} |")
+    a(f"| **step period** (plant: pose k out -> pose k+1 out) | **{_us(period)}** |")
+    a("")
+    cpu, rss = t["cpu_us_per_step"], t.get("peak_rss_mib", {})
+    a("CPU time (user + system, all threads) per step and peak RSS of each process:")
+    a("")
+    a("| process | CPU us per step | peak RSS MiB |")
+    a("|---|---|---|")
+    for node, c in cpu.items():
+        a(f"| {node} | {c:,.0f} | {rss.get(node, float('nan')):.0f} |")
+    a(f"| **all five** | **{sum(cpu.values()):,.0f}** | {sum(rss.values()):.0f} |")
+    a("")
+    a("Every hop (publish in one process -> the subscriber's callback starts in another), us:")
+    a("")
+    a("| topic: publisher -> subscriber | median | p90 |")
+    a("|---|---|---|")
+    for k, st in t["hops"].items():
+        a(f"| {k} | {st['median_us']:,.0f} | {st['p90_us']:,.0f} |")
+    a("")
+    a("Time inside each node's callback (wall clock: it includes being preempted by the other processes):")
+    a("")
+    a("| node on input | median us | p90 us |")
+    a("|---|---|---|")
+    for k, st in t["callbacks"].items():
+        a(f"| {k} | {st['median_us']:,.0f} | {st['p90_us']:,.0f} |")
+    a("")
+    if ip and ip.get("trace", {}).get("critical_path"):
+        it = ip["trace"]
+        a(f"One process (`{ip['command']}`): step period {_us(it['step_period'])} (mean | median | p90 us); the "
+          f"process uses {max(it['cpu_us_per_step'].values()):,.0f} us of CPU per step, peak RSS "
+          f"{ip['peak_rss_mib']:.0f} MiB. Critical path means: "
+          + "; ".join(f"{k} {v['mean_us']:,.0f}" for k, v in it["critical_path"].items()) + " us.")
+        a("")
+    if hop:
+        a(f"### The cost of one message (`python -m bench.measure hop --round-trips {hop['round_trips']}`)")
+        a("")
+        a("Two processes ping-pong a pre-serialized nav_msgs/Odometry over raw subscriptions with the "
+          "EventsExecutor (bench/alternatives/dds_hop.py), which is what the nodes do; CPU is both processes' "
+          "user + system time per one-way message.")
+        a("")
+        a("| transport / QoS | one-way latency us (median) | CPU us per message |")
+        a("|---|---|---|")
+        for v in hop["variants"]:
+            a(f"| {v['variant']} | {v['one_way_latency_us']:.0f} | {v['cpu_us_per_message']:.0f} |")
+        a("")
+    if codec:
+        a("Building a message (`python -m bench.measure codec`), us per message:")
+        a("")
+        a("| operation | us |")
+        a("|---|---|")
+        for k, v in codec["per_message_us"].items():
+            a(f"| {k} | {v:.1f} |")
+        a("")
+    work = (res.get("corework") or {}).get("per_call_us", {})
+    if work:
+        a("The numpy work of each node per step (`python -m bench.measure corework`), us per call:")
+        a("")
+        a("| call | us |")
+        a("|---|---|")
+        for k, v in work.items():
+            a(f"| {k} | {v:.1f} |")
+        a("")
+    msg = min(v["cpu_us_per_message"] for v in hop["variants"]) if hop else float("nan")
+    codec_us = 0.0
+    if codec:
+        c = codec["per_message_us"]  # per step: 3 Odometry and 1 pose encoded ~ Odometry; 4 decoded; 2 wrenches
+        codec_us = 4 * c["Odometry, ours: encode"] + 4 * c["Odometry, ours: decode"] + 2 * (
+            c["WrenchStamped, ours: encode"] + c["WrenchStamped, ours: decode"])
+    cores = sum(work.values()) + codec_us
+    floor = 22 * msg / 2 + cores  # 7 publishes + 15 receipts at half a one-way message each, plus the numpy work
+    a(GRAPH_NOTES.format(cpu_total=sum(cpu.values()), msg=msg, half=msg / 2, messaging=22 * msg / 2, cores=cores,
+                         floor=floor, ratio=sum(cpu.values()) / floor, ceiling=2 * 10_000 / floor))
+    a("")
+    return L
 
 ALTERNATIVES = """### Why the single run misses, and the routes measured
 
@@ -156,14 +266,14 @@ Routes evaluated:
 
 | route | measured | verdict |
 |---|---|---|
-| vectorized numpy as is (shipped) | the figure above | one definition of every law, shared with the ROS nodes; misses 100k steps/s by ~40x |
-| numba `njit` on the SAME core source (`bench/alternatives/numba_probe.py`, numba 0.68.1 in a scratch venv) | leaf terms compile unchanged and speed up 5-11x per call (`body_to_ned` 6.8 -> 0.6 us); everything above them fails to compile: `np.concatenate` of a list with `axis=-1` (plant and observer derivatives), the lambda closure handed to `integrate` ("cannot capture the non-constant value ... p"), the generator unpacking `xe, ye, ... = (e[..., i] for i in range(5))` (controller), dataclass parameters (`VehicleParams`, `ControlOutput`) | would need the cores rewritten for numba (NamedTuple parameters, no closures or generators, tuples for arrays) AND is not bit-identical: numba calls libm's `pow`/`asin`/`atan2` where numpy uses its SIMD kernels, so `sig^alpha` of (39) already differs in the last bits (measured) and the offline numbers would no longer equal the graph's (whose nodes call the numpy cores); not taken |
+| vectorized numpy as is (shipped) | the figure above | one definition of every law, shared with the ROS nodes; misses 100k steps/s (summary table) |
+| numba `njit` on the SAME core source (`bench/alternatives/numba_probe.py`, numba 0.68.1 in a scratch venv) | leaf terms compile unchanged and speed up 5-11x per call (`body_to_ned` 6.8 -> 0.6 us); everything above them fails to compile: `np.concatenate` of a list with `axis=-1` (plant and observer derivatives), the lambda closure handed to `integrate` ("cannot capture the non-constant value ... p"), the generator unpacking `xe, ye, ... = (e[..., i] for i in range(5))` (controller), dataclass parameters (`VehicleParams`, `ControlOutput`) | making it compile (NamedTuple parameters, no closures or generators) is not enough: jitted array code still allocates a temporary per operation on 3- to 20-element arrays, so the targets need per-element loop kernels, i.e. every law rewritten in that style, and used by the nodes too (else graph and offline would differ: numba calls libm's `pow`/`atan2` where numpy uses its SIMD kernels, so `sig^alpha` of (39) already differs in the last bits, measured), with every documented figure regenerated. It is the one route that can meet both targets; not done in this issue (see "Open" below) |
 | pure-scalar CPython (`math` on floats; `bench/alternatives/scalar_probe.py`, plant only) | the plant's RK4 step alone 13 us; with the observer's RK4 (more terms), controller, reference and pose round trip a step would be ~45 us, i.e. ~20,000 steps/s | a second implementation of every law (which the design forbids), still 5x short of the target, and not bit-identical either (libm vs numpy SIMD as above); not taken |
 
-So no route meets 100,000 steps/s for one run without a second implementation of the laws (or a numba
-rewrite that breaks graph-vs-offline equality). That target is **missed**, and stated as such; the
-batched path below is how throughput is obtained instead (a reproduction study or a campaign runs many
-runs at once, each bit-identical to it alone)."""
+So the shipped numpy cores miss 100,000 steps/s for one run (summary table), and the target is
+**missed**, stated as such. Meeting it needs the laws as compiled per-element kernels (numba, above), shared by the nodes and
+the offline runner; until then the batched path below is how throughput is obtained (a reproduction study
+or a campaign runs many runs at once, each bit-identical to it alone)."""
 
 BATCH_NOTES = """Throughput grows with B until the per-call overhead is amortized (B ~ 300-1000) and is then bound by
 numpy's per-element cost; the horizon does not change it (the reference table is built once per process,
@@ -173,17 +283,15 @@ x 1,000 steps (the robustness campaign ran 2000 x 100,000 steps in chunks of 400
 process peaks at ~150 MiB, see below).
 Runs that stop are dropped from the arrays, so they cost nothing afterwards.
 
-**The 1,000,000 run-steps/s target is missed** (idle: ~273,000 at B = 1000, i.e. ~3.7 us per run-step).
-Profile of one batched step at B = 1000 (cProfile, 300 steps): `ned_to_body` / `body_to_ned` ~27 % (each
-evaluates cos and sin of theta and psi, which numpy runs at libm speed, ~5.5 ns per element, and reads the
-components `x[..., i]` with a stride, the batch axis leading), the observer's and plant's right-hand sides
-~20 %, `wrap` ~6 %, the rest spread over ~40 small functions, ~2,000 numpy operations per step in all.
-Measured remedies that keep one definition of each law: a contiguous component axis (the batch state
-column-major and layout-preserving allocation, `np.empty_like` instead of `np.empty(shape)`, in the
-cores) makes `ned_to_body` 1.6x faster (56 -> 35 us at B = 1000), which would lift the whole step by an
-estimated 1.3-1.5x - still about a third of the target; not done while the cores were being edited by
-others for faults and guards. Reaching 1e6 needs fused per-element kernels (numba or C), i.e. the route the
-single-run section rules out."""
+**The 1,000,000 run-steps/s target is missed** (best row above). The profile of the batched step below
+shows why: the time is spread over the same ~40 small functions as the single run, each now a numpy
+operation over B elements; `ned_to_body` / `body_to_ned` lead (each evaluates cos and sin of theta and psi,
+which numpy runs at libm speed per element, and reads the components `x[..., i]` with a stride, the batch
+axis leading), then the observer's and plant's right-hand sides and `wrap`; about 2,000 numpy operations
+per step in all, each a full pass over memory. A contiguous component axis (a column-major batch state)
+would make those reads unit-stride but changes which numpy inner loops run, so the batch-equals-single
+bit identity would have to be re-proven; its gain is well under 2x. Reaching 1e6 needs fused per-element
+kernels (numba or C), the route of the single-run section."""
 
 CAMPAIGN_NOTES = """The local default is a process pool over batch chunks on every core (no cluster to set up); `--cluster
 tcp://HOST:PORT` runs the same chunks on a Dask distributed cluster (tested against a real
@@ -193,12 +301,40 @@ pinned with the rest of the stack, a scheduler and workers that start with `dask
 the progress bar and the incremental table; the work is independent numpy chunks, so Ray's actors,
 object store and GPU scheduling would add weight and start-up time and buy nothing."""
 
-GRAPH_HOOK = """Hook, still open (the ROS graph is another engineer's work, in progress while these figures were
-taken): `python -m bench --graph` adds the multi-process figure above from `scripts/run.sh`'s own
-real-time-factor line. Not measured here yet: the in-process real-time factor (all nodes in one
-executor; uuv_common/lockstep.py quotes 7-10 on a 30 s run) and the per-step latency of each hop (plant ->
-observer/controller pose, observer -> controller estimate, controller -> plant wrench), which needs
-per-message receive stamps that the nodes do not log yet; `bench/measure.py graph` is where both go."""
+GRAPH_NOTES = """### Why the graph misses 20x, and what was cut
+
+The multi-process graph is CPU-bound: the five processes together use {cpu_total:,.0f} us of CPU per step
+(table above), and 2 cores give 2 x 10 ms / 20 = 1,000 us of CPU per step at 20x real time. Per step the
+contract of design section 4 moves 7 messages to 15 subscriptions (/clock -> reference, recorder; the
+pose -> observer, controller, recorder; ground truth -> recorder; reference, estimate and injection ->
+controller, recorder; the wrench -> plant, observer, recorder). One message between two rclpy processes
+costs about {msg:.0f} us of CPU, publish and receipt together, even with the machine to itself (ping-pong
+table), whatever the transport or QoS. Counting a publish and a receipt at half of that each, the 7
+publishes and 15 receipts of a step need about 22 x {half:.0f} = {messaging:,.0f} us, and the nodes' numpy
+work and codec about {cores:,.0f} us more (tables above): a floor of about {floor:,.0f} us of CPU per step,
+i.e. at most {ceiling:.0f}x real time on 2 perfectly shared cores, before any contention. The graph uses
+{ratio:.1f}x that floor: with 5 busy processes on 2 cores every publish wakes a reader that preempts the publisher, and each receipt crosses two threads
+(Fast DDS's receive thread, then the executor's). **20x is missed, and cannot be met on this machine with
+rclpy and Fast DDS under the section-4 topics**: it would need fewer messages per step (a contract
+change, e.g. the recorder fed by one multiplexed topic), nodes with a cheaper per-message path than rclpy
+(C++; rclcpp is not in the PyPI set here, so not measured), or more cores. In one process (first table) the nodes share one core, and Fast DDS delivers their messages
+intra-process, without the transport.
+
+The levers the issue names, each measured:
+- **Executor**: the EventsExecutor (shipped) against the SingleThreadedExecutor, first table.
+- **Message construction**: nodes publish pre-serialized bytes built by a struct codec and take raw bytes
+  (`raw=True`), never rclpy message objects (codec table: 4 us to encode an Odometry against 24 us with
+  rclpy, 10 us to decode against 41 us).
+- **QoS and transport**: reliable KEEP_ALL (shipped) against KEEP_LAST, and Fast DDS's UDP loopback
+  (what localhost discovery selects), its builtin SHM + UDP (subnet discovery) and XML profiles with SHM or
+  UDP only (bench/alternatives/fastdds_*.xml): the ping-pong cost is the same within ~10 % for all, so
+  reliable KEEP_ALL stays (section 4 asks for reliable; KEEP_ALL never drops a sample for a slow recorder).
+- **Hops per step**: already the minimum of the contract (no node publishes or subscribes to anything the
+  contract does not name); the observer's and the plant's RK4 both start on the wrench and overlap. What a
+  hop costs beyond the ping-pong latency is waiting for a core (every-hop table).
+
+Determinism is unaffected by any of this: the lockstep inbox orders by stamp, and the graph's bag equals
+the offline run bit for bit (test/ros/test_ros_graph.py, test/ros/test_ros_run_script.py)."""
 
 
 if __name__ == "__main__":

@@ -10,6 +10,8 @@
 #   --set K=V      override any scenario key (VALUE as YAML), e.g. --set controller.A=[1,1,1]
 #   --executor E   rclpy executor of every node (default: events)
 #   --step-timeout S   wall-clock s an input may be missing before the run fails (default 10)
+#   --trace        every process writes its per-step receive/publish times to DIR/logs/trace_<node>.csv
+#                  (for bench/measure.py graph --trace: the per-hop latency breakdown)
 # The scenario is validated (schema, feasibility (5), DIR) before anything is written or started. It leaves
 # DIR/run.yaml, DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/figures/, DIR/ros_params.yaml and DIR/logs/
 # (one log per process), and prints the real-time factor. Exit codes: 0 completed; 1 a node failed (the
@@ -23,17 +25,18 @@ source "$(dirname "${BASH_SOURCE[0]}")/_ros_env.sh"
 die() { printf 'run.sh: error: %s\n' "$*" >&2; exit 2; }
 say() { printf 'run.sh: %s\n' "$*"; }
 
-scenario="" out="" duration="" executor="" step_timeout="10" overwrite=""
+scenario="" out="" duration="" executor="" step_timeout="10" overwrite="" trace=""
 sets=()
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --out) out="${2:?--out needs a directory}"; shift 2 ;;
         --overwrite) overwrite="--overwrite"; shift ;;
+        --trace) trace=1; shift ;;
         --duration) duration="${2:?--duration needs seconds}"; shift 2 ;;
         --set) sets+=(--set "${2:?--set needs KEY=VALUE}"); shift 2 ;;
         --executor) executor="${2:?--executor needs events or single}"; shift 2 ;;
         --step-timeout) step_timeout="${2:?--step-timeout needs seconds}"; shift 2 ;;
-        -h | --help) sed -n '2,22p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h | --help) sed -n '2,24p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
         -*) die "unknown option '$1' (see --help)" ;;
         *) [[ -z "$scenario" ]] || die "one scenario only (got '$scenario' and '$1')"; scenario="$1"; shift ;;
     esac
@@ -56,6 +59,7 @@ out="$("$PY" -c 'import os, sys; print(os.path.abspath(sys.argv[1]))' "$out")"
 args=("$scenario" --run-dir "$out" --step-timeout "$step_timeout" $overwrite "${sets[@]}")
 [[ -n "$duration" ]] && args+=(--duration "$duration")
 [[ -n "$executor" ]] && args+=(--executor "$executor")
+[[ -n "$trace" ]] && args+=(--trace-dir "$out/logs")
 params="$("$PY" -m uuv_sim.ros_params "${args[@]}")" || die "rejected (nothing was written or started)"
 if [[ -n "$overwrite" && -e "$out" ]]; then
     say "replacing the earlier run directory $out"

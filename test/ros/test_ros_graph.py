@@ -56,8 +56,10 @@ def graph_run(ros_domain: int, tmp_path_factory: pytest.TempPathFactory) -> dict
 
     overrides = {**WORKING_GAINS, "sim.duration": DURATION_S}
     setup = load_setup(SCENARIO, overrides)
-    params = write_params(tmp_path_factory.mktemp("graph") / "params.yaml", node_parameters(
-        setup, scenario_file=SCENARIO, overrides=overrides, step_timeout_s=30.0))
+    tmp = tmp_path_factory.mktemp("graph")
+    # traced (uuv_common.steptrace), which must not change a number: the bit-for-bit test below runs on it
+    params = write_params(tmp / "params.yaml", node_parameters(
+        setup, scenario_file=SCENARIO, overrides=overrides, step_timeout_s=30.0, trace_dir=tmp / "trace"))
     ctx = Context()
     rclpy.init(context=ctx, domain_id=ros_domain, args=["--ros-args", "--params-file", str(params)])
 
@@ -93,7 +95,7 @@ def graph_run(ros_domain: int, tmp_path_factory: pytest.TempPathFactory) -> dict
             node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     return {"done": done, "setup": setup, "msgs": capture.msgs, "subs": subs, "gt_subscribers": gt_subscribers,
-            "errors": errors, "rejected": rejected}
+            "errors": errors, "rejected": rejected, "trace_dir": tmp / "trace"}
 
 
 def test_graph_completes_without_rejections(graph_run: dict) -> None:
@@ -152,3 +154,32 @@ def test_observer_and_controller_do_not_subscribe_to_ground_truth(graph_run: dic
     assert set(subs["uuv_observer"]) >= {rc.MEASURED_POSE, rc.WRENCH}
     assert set(subs["uuv_controller"]) >= {rc.MEASURED_POSE, rc.REFERENCE, rc.ESTIMATE, rc.INJECTION}
     assert set(subs["uuv_plant"]) >= {rc.WRENCH}
+
+
+def test_step_trace_of_every_node_gives_the_per_hop_breakdown(graph_run: dict) -> None:
+    from uuv_common.steptrace import CRITICAL_PATH, breakdown, read_trace
+
+    n = graph_run["setup"].n_steps
+    files = sorted(p.name for p in graph_run["trace_dir"].glob("trace_*.csv"))
+    assert files == [f"trace_{x}.csv" for x in ("uuv_controller", "uuv_observer", "uuv_plant", "uuv_reference")]
+    rows = [r for f in sorted(graph_run["trace_dir"].glob("trace_*.csv")) for r in read_trace(f)]
+    pubs = {(node, topic) for node, event, topic, _, _ in rows if event == "pub"}
+    assert pubs == {("uuv_plant", rc.CLOCK), ("uuv_plant", rc.MEASURED_POSE), ("uuv_plant", rc.GROUND_TRUTH),
+                    ("uuv_reference", rc.REFERENCE), ("uuv_observer", rc.ESTIMATE), ("uuv_observer", rc.INJECTION),
+                    ("uuv_controller", rc.WRENCH)}
+    for node, topic in pubs:  # one publish per step of every output, in step order
+        steps = [s for nd, e, tp, s, _ in rows if (nd, e, tp) == (node, "pub", topic)]
+        assert steps == list(range(n)), f"{node} {topic}"
+    b = breakdown(rows, warmup=100)
+    assert b["steps"] == n - 1 - 100  # every step k -> k+1 after the warm-up
+    segments = b["critical_path"]
+    assert list(segments) == [label for label, _, _ in CRITICAL_PATH]
+    assert all(st["n"] == b["steps"] and st["mean_us"] > 0 for st in segments.values())
+    # the segments tile the step: their means add up to the mean period (each rounded to 0.1 us)
+    assert abs(sum(st["mean_us"] for st in segments.values()) - b["step_period"]["mean_us"]) < 0.1 * 7
+    # the controller hears every one of its four inputs; nobody hears the ground truth but the recorder
+    assert {k.split(": ")[0] for k in b["hops"] if k.endswith("-> uuv_controller")} == {
+        rc.MEASURED_POSE, rc.REFERENCE, rc.ESTIMATE, rc.INJECTION}
+    assert not [k for k in b["hops"] if k.startswith(rc.GROUND_TRUTH)]
+    assert set(b["cpu_us_per_step"]) == {"uuv_controller", "uuv_observer", "uuv_plant", "uuv_reference"}
+    assert all(v > 0 for v in b["peak_rss_mib"].values())

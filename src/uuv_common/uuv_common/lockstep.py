@@ -61,6 +61,7 @@ from uuv_common.ros_conversions import (
     stamp_ns,
     status_qos,
 )
+from uuv_common.steptrace import StepTrace
 
 __all__ = [
     "DEFAULT_EXECUTOR",
@@ -310,6 +311,10 @@ class LockstepNode(Node):
             pubs = self.param("wait_for_publishers", pubs, describe(
                 "'TOPIC NODE' entries: publishers that must match this node's subscriptions before it starts",
                 read_only=True))
+        self.trace_file: str = self.param("trace_file", "", describe(
+            "Write per-step receive/publish times and the CPU time to this CSV when the node ends "
+            "(uuv_common.steptrace; for the benchmarks); empty: off", read_only=True))
+        self.trace: StepTrace | None = StepTrace(name) if self.trace_file else None
         self._want_subs = _peer_list(subs, "wait_for_subscribers") if wait else []
         self._want_pubs = _peer_list(pubs, "wait_for_publishers") if wait else []
         self.inbox = StepInbox(inputs, dt_ns=self.dt_ns)
@@ -361,6 +366,8 @@ class LockstepNode(Node):
 
     def publish(self, pub: Publisher, raw: bytes) -> None:
         """Publish now, or hold until the expected subscribers are matched (first messages only)."""
+        if self.trace is not None:
+            self.trace.pub(pub.topic_name, stamp_ns(raw) // self.dt_ns)
         if self._peers_ok:
             pub.publish(raw)
         else:
@@ -425,11 +432,15 @@ class LockstepNode(Node):
                     f"rejected {topic} stamped {stamp_ns(raw) * 1e-9:.9f} s ({reason}; expected step "
                     f"{self.inbox.step} at {self.inbox.t_ns() * 1e-9:.9f} s)", throttle_duration_sec=1.0)
                 return
+            if self.trace is not None:
+                self.trace.recv(topic, stamp_ns(raw) // self.dt_ns)
             self.progress()
             try:
                 self.on_input(topic)
             except UUVError as err:
                 self.fail(str(err))
+            if self.trace is not None:
+                self.trace.handled(topic, stamp_ns(raw) // self.dt_ns)
 
         return cb
 
@@ -560,6 +571,9 @@ class LockstepNode(Node):
             self.get_logger().warning(f"{event}: {reason}")
         self.wall_end = time.monotonic()
         self._announce(event, reason, cause=cause)
+        if self.trace is not None:
+            self.trace.end(self.inbox.step)
+            self.trace.write(self.trace_file)
         self.done.set_result(event == "completed")
 
     def fail(self, message: str) -> None:

@@ -44,6 +44,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from uuv_common import ros_conversions as rc
 from uuv_common.errors import UUVError
 from uuv_common.lockstep import DEFAULT_EXECUTOR, PUBLISHER_OF, describe, make_executor, spin_until_done
+from uuv_common.steptrace import StepTrace
 from uuv_sim.bag import TOPICS, BagWriter, load_bag
 from uuv_sim.record import RunRecord
 from uuv_sim.ros_params import load_setup
@@ -95,6 +96,10 @@ class RecorderNode(Node):
             "... or before the first one", lo=0.01, hi=1e6)).value)
         self.finish_files = bool(self.declare_parameter("finish_run_dir", True, describe(
             "Write metrics.json and figures/ after closing the bag")).value)
+        self.trace_file = str(self.declare_parameter("trace_file", "", describe(
+            "Write per-step receive times and the CPU time to this CSV when the bag is closed "
+            "(uuv_common.steptrace; for the benchmarks); empty: off", read_only=True)).value)
+        self.trace: StepTrace | None = StepTrace("uuv_recorder") if self.trace_file else None
         if not p["run_dir"]:
             raise UUVError("uuv_recorder: parameter 'run_dir' is not set")
         self.run_dir = Path(p["run_dir"])
@@ -221,6 +226,8 @@ class RecorderNode(Node):
                 self.get_logger().warning(f"not recorded: {topic} stamped {t_ns} ns (stale, off-grid or duplicate)",
                                           throttle_duration_sec=1.0)
                 return
+            if self.trace is not None:
+                self.trace.recv(topic, k)
             now = time.monotonic()
             self.wall_start = self.wall_start if self.wall_start is not None else now
             self.wall_end = now
@@ -247,6 +254,9 @@ class RecorderNode(Node):
         for k in sorted(self.pending):
             self._write(k)
         self.writer.close()
+        if self.trace is not None:
+            self.trace.end(self.next_step)
+            self.trace.write(self.trace_file)
 
     @property
     def steps(self) -> int:

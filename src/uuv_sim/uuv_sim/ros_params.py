@@ -78,8 +78,11 @@ def node_parameters(
     startup_timeout_s: float = 60.0,
     executor: str | None = None,
     recorder: bool = True,
+    trace_dir: str | Path | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """``{node: {"ros__parameters": {...}}}`` for the five nodes (four with ``recorder=False``)."""
+    """``{node: {"ros__parameters": {...}}}`` for the five nodes (four with ``recorder=False``).
+
+    ``trace_dir``: every node writes its per-step timing to ``trace_dir/trace_<node>.csv`` (uuv_common.steptrace)."""
     if setup.dt_ns / 1e9 != setup.dt:
         raise ConfigError(
             f"sim.dt = {setup.dt!r} s is not the double nearest to {setup.dt_ns} ns; the graph steps by dt_ns / 1e9: "
@@ -150,6 +153,9 @@ def node_parameters(
     else:
         for name in ("uuv_plant", "uuv_reference", "uuv_observer", "uuv_controller"):
             params[name]["wait_for_subscribers"] = default_wait_for_subscribers(name, recorder=False)
+    if trace_dir is not None:
+        for name, p in params.items():
+            p["trace_file"] = str(Path(trace_dir).resolve() / f"trace_{name}.csv")
     return {name: {"ros__parameters": p} for name, p in params.items()}
 
 
@@ -198,6 +204,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--startup-timeout", type=float, default=60.0, help="wall-clock s to wait for the peers (60)")
     ap.add_argument("--executor", choices=("events", "single"), help="executor of every node (default: events)")
     ap.add_argument("--no-recorder", action="store_true", help="the nodes do not wait for a recorder")
+    ap.add_argument("--trace-dir", help="every node writes its per-step timing to TRACE_DIR/trace_<node>.csv")
     return ap
 
 
@@ -216,7 +223,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             check_out(args.run_dir, overwrite=args.overwrite)
         params = node_parameters(setup, scenario_file=args.scenario, overrides=overrides, run_dir=args.run_dir,
                                  step_timeout_s=args.step_timeout, startup_timeout_s=args.startup_timeout,
-                                 executor=args.executor, recorder=not args.no_recorder)
+                                 executor=args.executor, recorder=not args.no_recorder, trace_dir=args.trace_dir)
     except UUVError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
