@@ -126,6 +126,11 @@ def main(argv: list[str] | None = None) -> int:
         res["codec"] = measure("codec", "--runs", "2000" if q else "20000")
         res["corework"] = measure("corework", "--runs", "500" if q else "3000")
     res["machine"]["loadavg_end"] = Path("/proc/loadavg").read_text().split()[:3]
+    previous = REPO / "bench" / "results.json"
+    if previous.exists():  # the robustness campaign's own figure is not rerun here (~13 min): keep it
+        kept = json.loads(previous.read_text()).get("campaign_robustness")
+        if kept:
+            res["campaign_robustness"] = kept
     (REPO / "bench" / "results.json").write_text(json.dumps(res, indent=1) + "\n")
     from bench.report import render
 
