@@ -83,15 +83,31 @@ def stack_params(objs: Sequence[Any]) -> Any:
     Works on the cores' frozen dataclasses, recursively (``PlantParams.vehicle``): a float that differs
     becomes a (B,) array, an array of shape S becomes (B, *S). The cores broadcast either form.
     """
+    return _stack(objs)[0]
+
+
+def _stack(objs: Sequence[Any]) -> tuple[Any, Any]:
+    """:func:`stack_params` and which leaves got a batch axis (a tree of bools, dicts for dataclasses)."""
     first = objs[0]
     if is_dataclass(first) and not isinstance(first, type):
-        kwargs = {f.name: stack_params([getattr(o, f.name) for o in objs]) for f in fields(first) if f.init}
-        return type(first)(**kwargs)
+        parts = {f.name: _stack([getattr(o, f.name) for o in objs]) for f in fields(first) if f.init}
+        return type(first)(**{k: v for k, (v, _) in parts.items()}), {k: m for k, (_, m) in parts.items()}
     if _same(objs):
-        return first
+        return first, False
     if isinstance(first, np.ndarray | float | int | np.floating | np.integer):
-        return np.stack([np.asarray(o, dtype=np.float64) for o in objs])
+        return np.stack([np.asarray(o, dtype=np.float64) for o in objs]), True
     raise BatchError(f"cannot stack differing values of type {type(first).__name__} along the batch axis")
+
+
+def _take(p: Any, batched: Any, keep: NDArray[np.bool_]) -> Any:
+    """The rows ``keep`` of stacked parameters ``p`` (``batched`` from :func:`_stack`): the runs still going.
+
+    Indexing instead of restacking from the scenarios keeps a stop O(B) (restacking compares every field of
+    every remaining run); a field that became equal in every remaining run keeps its batch axis, which the
+    cores' elementwise arithmetic cannot tell from the shared value."""
+    if isinstance(batched, dict):
+        return type(p)(**{k: _take(getattr(p, k), m, keep) for k, m in batched.items()})
+    return p[keep] if batched else p
 
 
 @functools.lru_cache(maxsize=4)
@@ -319,6 +335,10 @@ class _DivergenceGuards:
         self.grace = min((g.grace_s for g in on), default=np.inf)
         self.thr2 = np.array([(0.999 * g.max_error) ** 2 if g is not None else np.inf for g in guards])
 
+    def take(self, keep: NDArray[np.bool_]) -> _DivergenceGuards:
+        """The guards of the rows ``keep`` (the runs still going)."""
+        return _DivergenceGuards([g for g, k in zip(self.guards, keep, strict=True) if k])
+
     def stopped(self, eta: Array, ref: Array, t: float) -> dict[int, str]:
         if not self.any or t < self.grace:
             return {}
@@ -411,14 +431,10 @@ def simulate_batch(
     if recorder is not None:
         recorder.start(b, n, dt_ns)
 
-    def parameters(rows: NDArray[np.intp]) -> tuple[Any, Any, Any, Array, _DivergenceGuards]:
-        pp = stack_params([setups[i].plant for i in rows])
-        guards = np.broadcast_to(np.asarray(pp.pitch_guard, dtype=np.float64), (len(rows),))
-        op = stack_params([setups[i].observer for i in rows])
-        cp = stack_params([setups[i].controller for i in rows])
-        return pp, op, cp, guards, _DivergenceGuards([divergence_guard_of(setups[i].scenario) for i in rows])
-
-    pp, op, cp, pitch_guards, divergence = parameters(live)
+    (pp, pp_b), (op, op_b), (cp, cp_b) = (_stack([getattr(s, part) for s in setups])
+                                          for part in ("plant", "observer", "controller"))
+    pitch_guards = np.broadcast_to(np.asarray(pp.pitch_guard, dtype=np.float64), (b,))
+    divergence = _DivergenceGuards([divergence_guard_of(s.scenario) for s in setups])
     for k in range(n):
         t_ns = k * dt_ns
         t = t_ns * 1e-9
@@ -456,7 +472,8 @@ def simulate_batch(
             if live.size == 0:
                 break
             x, x_o, x_c = x_next[keep], x_o_next[keep], x_c_next[keep]
-            pp, op, cp, pitch_guards, divergence = parameters(live)
+            pp, op, cp = _take(pp, pp_b, keep), _take(op, op_b, keep), _take(cp, cp_b, keep)
+            pitch_guards, divergence = pitch_guards[keep], divergence.take(keep)
         else:
             x, x_o, x_c = x_next, x_o_next, x_c_next
     return BatchResult(completed=np.array([not r for r in reasons]), stop_reasons=reasons, steps=steps,
