@@ -108,11 +108,7 @@ def test_bag_metadata_is_complete(run_dir: tuple[Path, str]) -> None:
 
 
 def test_recorded_graph_equals_offline_runner(run_dir: tuple[Path, str]) -> None:
-    """The bag read back equals simulate()'s record bit for bit (eta_hat's angles after one quaternion trip).
-
-    (Compared with the record, not with an offline bag: an offline bag re-encodes the record's angles, which
-    already went through a quaternion once, so its angles read back may differ from these by an ulp.)
-    """
+    """The bag read back equals simulate()'s record bit for bit (eta_hat's angles after one quaternion trip)."""
     from uuv_common.frames import through_quaternion
     from uuv_sim.bag import read_record
     from uuv_sim.ros_params import load_setup
@@ -123,8 +119,47 @@ def test_recorded_graph_equals_offline_runner(run_dir: tuple[Path, str]) -> None
     setup = load_setup(REPO / "config" / "scenarios" / "paper_helix.yaml", {"sim.duration": DURATION_S})
     rec = simulate(setup).record
     rec.eta_hat[:, 3:5] = [through_quaternion(th, ps) for th, ps in rec.eta_hat[:, 3:5]]
-    for name in ("t_ns", "eta", "eta_true", "nu_true", "ref", "eta_hat", "nu_hat", "f", "tau"):
+    for name in ("t_ns", "eta", "eta_true", "nu_true", "ref", "eta_hat", "nu_hat", "f", "tau", "q_eta", "q_true",
+                 "q_ref"):
         np.testing.assert_array_equal(getattr(graph, name), getattr(rec, name), err_msg=name)
+
+
+def test_offline_run_directory_equals_the_graphs(run_dir: tuple[Path, str], tmp_path: Path) -> None:
+    """``uuv-sim run``'s bag carries the same numbers as the graph's bag, message for message (every float
+    of every message, the quaternions included), so their metrics.json agree exactly too."""
+    from rosbags.highlevel import AnyReader
+
+    from uuv_sim.cli import main as uuv_sim
+
+    out, _ = run_dir
+    offline = tmp_path / "offline"
+    assert uuv_sim(["run", str(REPO / "config" / "scenarios" / "paper_helix.yaml"), "--duration", str(DURATION_S),
+                    "--out", str(offline), "--no-figures"]) == 0
+
+    def numbers(msg: object) -> list[float]:
+        """Every number of a deserialized message, depth first (stamps, pose, quaternion, covariance...)."""
+        if isinstance(msg, (int, float)):
+            return [float(msg)]
+        if isinstance(msg, np.ndarray):
+            return [float(v) for v in msg.ravel()]
+        if hasattr(msg, "__dataclass_fields__"):
+            return [v for name in msg.__dataclass_fields__ for v in numbers(getattr(msg, name))]
+        return []  # strings (frame ids): checked by test_bag_topics_types_frames_and_one_message_per_step
+
+    def payloads(d: Path) -> dict[str, np.ndarray]:
+        got: dict[str, list[list[float]]] = {}
+        with AnyReader([d / "bag"]) as reader:  # rosbags: an independent CDR reader
+            for conn, _, raw in reader.messages():
+                got.setdefault(conn.topic, []).append(numbers(reader.deserialize(raw, conn.msgtype)))
+        return {k: np.array(v) for k, v in got.items()}
+
+    g, o = payloads(out), payloads(offline)
+    assert set(g) == set(o) == set(SECTION_4)
+    for topic in SECTION_4:
+        assert g[topic].shape == o[topic].shape == (N, g[topic].shape[1]), topic
+        np.testing.assert_array_equal(o[topic], g[topic], err_msg=topic)
+    mg, mo = (json.loads((d / "metrics.json").read_text()) for d in (out, offline))
+    assert mg["quantities"] == mo["quantities"]
 
 
 def _processes_mentioning(text: str) -> list[int]:

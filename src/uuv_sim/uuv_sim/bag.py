@@ -116,22 +116,28 @@ def euler_from_quaternions(q: Array) -> tuple[Array, Array]:
 
 
 def _payloads(rec: RunRecord) -> dict[str, Array]:
-    """The float payload of every topic's message at every step, columns in ``_FIELDS`` order."""
+    """The float payload of every topic's message at every step, columns in ``_FIELDS`` order.
+
+    The attitudes go out as the record's quaternion columns where it has them (``q_eta``, ``q_true``,
+    ``q_ref``: the offline runner's are the very quaternions the nodes publish), else encoded from its angles."""
     n = len(rec)
     zero = np.zeros((n, 1))
 
-    def odom(eta: Array, lin: Array, ang: Array) -> Array:
-        return np.hstack([eta[:, :3], quaternions_from_euler(eta[:, 3], eta[:, 4]), lin, ang])
+    def quat(q: Array | None, eta: Array) -> Array:
+        return q if q is not None else quaternions_from_euler(eta[:, 3], eta[:, 4])
+
+    def odom(eta: Array, q: Array, lin: Array, ang: Array) -> Array:
+        return np.hstack([eta[:, :3], q, lin, ang])
 
     nu, nh = rec.nu_true, rec.nu_hat
     return {
         "/clock": np.zeros((n, 0)),
-        "/uuv/measured_pose": np.hstack([rec.eta[:, :3], quaternions_from_euler(rec.eta[:, 3], rec.eta[:, 4])]),
-        "/uuv/ground_truth": odom(rec.eta_true, nu[:, 0:3], np.hstack([zero, nu[:, 3:5]])),
-        "/uuv/reference": odom(
-            rec.ref[:, :5], np.hstack([rec.ref[:, 5:6], zero, zero]), np.hstack([zero, rec.ref[:, 6:8]])
-        ),
-        "/uuv/estimate": odom(rec.eta_hat, nh[:, 0:3], np.hstack([zero, nh[:, 3:5]])),
+        "/uuv/measured_pose": np.hstack([rec.eta[:, :3], quat(rec.q_eta, rec.eta)]),
+        "/uuv/ground_truth": odom(rec.eta_true, quat(rec.q_true, rec.eta_true), nu[:, 0:3],
+                                  np.hstack([zero, nu[:, 3:5]])),
+        "/uuv/reference": odom(rec.ref[:, :5], quat(rec.q_ref, rec.ref), np.hstack([rec.ref[:, 5:6], zero, zero]),
+                               np.hstack([zero, rec.ref[:, 6:8]])),
+        "/uuv/estimate": odom(rec.eta_hat, quat(None, rec.eta_hat), nh[:, 0:3], np.hstack([zero, nh[:, 3:5]])),
         "/uuv/observer/injection": np.hstack([rec.f[:, 0:3], zero, rec.f[:, 3:5]]),
         "/uuv/wrench": np.hstack([rec.tau[:, 0:1], zero, zero, zero, rec.tau[:, 1:3]]),
     }
@@ -171,14 +177,22 @@ def _fill(rec: RunRecord, topic: str, rows: NDArray[np.intp], p: Array) -> None:
     eta = np.column_stack([p[:, 0:3], theta, psi])
     if topic == "/uuv/measured_pose":
         rec.eta[rows] = eta
+        _set(rec.q_eta, rows, p[:, 3:7])
     elif topic == "/uuv/reference":
         rec.ref[rows] = np.column_stack([eta, p[:, 7], p[:, 11], p[:, 12]])
+        _set(rec.q_ref, rows, p[:, 3:7])
     else:
         nu = p[:, [7, 8, 9, 11, 12]]
         if topic == "/uuv/ground_truth":
             rec.eta_true[rows], rec.nu_true[rows] = eta, nu
+            _set(rec.q_true, rows, p[:, 3:7])
         else:
             rec.eta_hat[rows], rec.nu_hat[rows] = eta, nu
+
+
+def _set(column: Array | None, rows: NDArray[np.intp], values: Array) -> None:
+    if column is not None:
+        column[rows] = values
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -445,7 +459,7 @@ class BagWriter:
         self._check_time(int(record.t_ns[0]))
         self._last_ns = int(record.t_ns[-1])
         for a in range(0, n, _STEP_BLOCK):
-            self._write_block(_slice(record, a, min(n, a + _STEP_BLOCK)))
+            self._write_block(record.rows(a, min(n, a + _STEP_BLOCK)))
 
     def write_raw(self, topic: str, t_ns: int, data: bytes | memoryview) -> None:
         """Write one already-serialized CDR message (e.g. a recorder's received bytes) at log time ``t_ns``."""
@@ -492,10 +506,6 @@ class BagWriter:
         self.steps += n
 
 
-def _slice(rec: RunRecord, a: int, b: int) -> RunRecord:
-    return RunRecord(**{name: getattr(rec, name)[a:b] for name in rec.__dataclass_fields__})
-
-
 _WIDTHS: Final = {"eta": 5, "eta_true": 5, "nu_true": 5, "ref": 8, "eta_hat": 5, "nu_hat": 5, "f": 5, "tau": 3}
 
 
@@ -505,6 +515,10 @@ def _check_shapes(rec: RunRecord, path: Path) -> None:
         shape = np.shape(getattr(rec, name))
         if shape != (n, width):
             raise BagError(f"{path}: record field {name!r} has shape {shape}, expected ({n}, {width})")
+    for name in ("q_eta", "q_true", "q_ref"):
+        q = getattr(rec, name)
+        if q is not None and np.shape(q) != (n, 4):
+            raise BagError(f"{path}: record field {name!r} has shape {np.shape(q)}, expected ({n}, 4) or None")
     if n and int(rec.t_ns.min()) < 0:
         raise BagError(f"{path}: negative stamp {int(rec.t_ns.min())} ns")
 

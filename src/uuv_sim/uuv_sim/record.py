@@ -24,6 +24,13 @@ class RunRecord:
     * ``eta_hat``, ``nu_hat``: /uuv/estimate, (N, 5) each
     * ``f``: /uuv/observer/injection, (N, 5) = f_u, f_v, f_w, f_q, f_r
     * ``tau``: /uuv/wrench, (N, 3) = tau1, tau5, tau6
+    * ``q_eta``, ``q_true``, ``q_ref``: the quaternions (x, y, z, w), (N, 4), that the measured pose, the
+      ground truth and the reference messages carry. The angles above are those quaternions decoded, as a
+      subscriber sees them; the quaternions are kept because decoding and re-encoding them does not give
+      the same bits back. The offline runner records the ones its topics would carry (from the plant's and
+      the reference's own angles, as the nodes encode them), so the bag it writes equals the graph's bit
+      for bit; the bag reader fills them from the bag. ``None`` (a record built by hand): the bag writer
+      encodes the angles. /uuv/estimate needs none: ``eta_hat`` holds the observer's own angles.
     """
 
     t_ns: NDArray[np.int64]
@@ -35,16 +42,24 @@ class RunRecord:
     nu_hat: NDArray[np.float64]
     f: NDArray[np.float64]
     tau: NDArray[np.float64]
+    q_eta: NDArray[np.float64] | None = None
+    q_true: NDArray[np.float64] | None = None
+    q_ref: NDArray[np.float64] | None = None
 
     @classmethod
     def empty(cls, n: int) -> RunRecord:
-        widths = {"eta": 5, "eta_true": 5, "nu_true": 5, "ref": 8, "eta_hat": 5, "nu_hat": 5, "f": 5, "tau": 3}
+        widths = {"eta": 5, "eta_true": 5, "nu_true": 5, "ref": 8, "eta_hat": 5, "nu_hat": 5, "f": 5, "tau": 3,
+                  "q_eta": 4, "q_true": 4, "q_ref": 4}
         arrays = {k: np.full((n, w), np.nan) for k, w in widths.items()}
         return cls(t_ns=np.zeros(n, dtype=np.int64), **arrays)
 
+    def rows(self, a: int, b: int) -> RunRecord:
+        """Steps a..b-1 (views)."""
+        return RunRecord(**{f.name: None if (v := getattr(self, f.name)) is None else v[a:b] for f in fields(self)})
+
     def truncated(self, n: int) -> RunRecord:
         """The first n steps (a run that stopped early)."""
-        return RunRecord(**{f.name: getattr(self, f.name)[:n] for f in fields(self)})
+        return self.rows(0, n)
 
     @property
     def t(self) -> NDArray[np.float64]:

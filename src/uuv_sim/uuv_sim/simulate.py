@@ -23,7 +23,7 @@ import numpy as np
 
 from uuv_common.errors import SimulationError
 from uuv_common.faults import MeasurementChannel, receive
-from uuv_common.frames import through_quaternion
+from uuv_common.frames import euler_from_quaternion, quaternion_from_euler, through_quaternion
 from uuv_controller import controller as ctl
 from uuv_observer import observer as obs
 from uuv_plant import plant
@@ -31,16 +31,23 @@ from uuv_reference.reference import reference_state
 from uuv_sim.record import RunRecord
 from uuv_sim.setup_run import RunSetup, divergence_guard_of, faults_of
 
-__all__ = ["SimResult", "measured", "simulate"]
+__all__ = ["SimResult", "carried", "measured", "simulate"]
+
+
+def carried(eta: np.ndarray) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """A pose ``eta`` as a subscriber receives it (its attitude decoded from the quaternion the message
+    carries), and that quaternion (x, y, z, w)."""
+    q = quaternion_from_euler(eta[..., 3], eta[..., 4])
+    out = eta[..., :5].copy()
+    out[..., 3], out[..., 4] = euler_from_quaternion(*q)
+    return out, q
 
 
 def measured(x: np.ndarray) -> np.ndarray:
     """The pose the plant publishes: eta of the state, its attitude carried through a quaternion.
 
     Broadcasts over leading axes (a batch of runs, uuv_sim.batch)."""
-    eta = x[..., :5].copy()
-    eta[..., 3], eta[..., 4] = through_quaternion(eta[..., 3], eta[..., 4])
-    return eta
+    return carried(x[..., :5])[0]
 
 
 @dataclass
@@ -75,15 +82,16 @@ def simulate(
         for k in range(n):
             t_ns = k * setup.dt_ns
             t = t_ns * 1e-9
-            truth = measured(x)  # ground truth carries the same quaternion-encoded attitude
+            truth, q_true = carried(x[:5])  # ground truth carries the same quaternion-encoded attitude
             eta: np.ndarray | None = truth
+            q_eta = q_true
             if channel is not None:
                 got = receive(k, channel.emit(k, x[:5]))
                 rejected["rejected_out_of_step"] += got.out_of_step
                 rejected["rejected_no_fix"] += got.no_fix
-                eta = None if got.eta is None else measured(got.eta)
+                eta, q_eta = (None, q_eta) if got.eta is None else carried(got.eta)
             ref = reference_state(setup.trajectory, t).as_array()
-            ref[3:5] = through_quaternion(ref[3], ref[4])
+            ref[:5], q_ref = carried(ref[:5])
             if x_o is None:
                 if eta is None:
                     raise SimulationError("no pose fix at step 0: the observer starts from the first fix")
@@ -97,7 +105,10 @@ def simulate(
             rec.t_ns[k] = t_ns
             if eta is not None:
                 rec.eta[k] = eta
+                rec.q_eta[k] = q_eta  # type: ignore[index]
             rec.eta_true[k] = truth
+            rec.q_true[k] = q_true  # type: ignore[index]
+            rec.q_ref[k] = q_ref  # type: ignore[index]
             rec.nu_true[k] = x[5:]
             rec.ref[k] = ref
             rec.eta_hat[k] = eta_hat
