@@ -28,8 +28,10 @@ def render(res: dict[str, Any]) -> str:
     camp1, camp2 = res["campaign"]
     g = res.get("graph")
     quick = " (QUICK SMOKE RUN: short horizons, not the reference figures)" if res.get("quick") else ""
-    load = f"load average {' / '.join(m['loadavg_start'])} at the start, {' / '.join(m['loadavg_end'])} at the end"
-    shared = max(float(m["loadavg_start"][0]), float(m["loadavg_end"][0])) > 0.5
+    load = (f"load average {' / '.join(m['loadavg_start'])} at the start, {' / '.join(m['loadavg_end'])} at the end "
+            "(which counts the benchmarks' own processes)")
+    # the end figure includes the benchmarks' own processes (2-process campaigns, the graph's 5 processes)
+    shared = float(m["loadavg_start"][0]) > 0.5
     L: list[str] = []
     a = L.append
     a("# Performance" + quick)

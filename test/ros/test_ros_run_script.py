@@ -129,7 +129,7 @@ def test_offline_run_directory_equals_the_graphs(run_dir: tuple[Path, str], tmp_
     of every message, the quaternions included), so their metrics.json agree exactly too."""
     from rosbags.highlevel import AnyReader
 
-    from uuv_sim.cli import main as uuv_sim
+    from uuv_sim.cli import sim_main as uuv_sim
 
     out, _ = run_dir
     offline = tmp_path / "offline"

@@ -119,12 +119,16 @@ def _payloads(rec: RunRecord) -> dict[str, Array]:
     """The float payload of every topic's message at every step, columns in ``_FIELDS`` order.
 
     The attitudes go out as the record's quaternion columns where it has them (``q_eta``, ``q_true``,
-    ``q_ref``: the offline runner's are the very quaternions the nodes publish), else encoded from its angles."""
+    ``q_ref``: the offline runner's are the very quaternions the nodes publish), else (None, or a row left
+    NaN, as in a record filled by hand) encoded from its angles."""
     n = len(rec)
     zero = np.zeros((n, 1))
 
     def quat(q: Array | None, eta: Array) -> Array:
-        return q if q is not None else quaternions_from_euler(eta[:, 3], eta[:, 4])
+        encoded = quaternions_from_euler(eta[:, 3], eta[:, 4])
+        if q is None:
+            return encoded
+        return np.where(np.all(np.isfinite(q), axis=1, keepdims=True), q, encoded)  # NaN rows: not recorded
 
     def odom(eta: Array, q: Array, lin: Array, ang: Array) -> Array:
         return np.hstack([eta[:, :3], q, lin, ang])

@@ -31,7 +31,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uuv_common.errors import UUVError
-from uuv_common.frames import through_quaternion
 from uuv_controller import controller as ctl
 from uuv_observer import observer as obs
 from uuv_plant import plant
@@ -40,7 +39,7 @@ from uuv_reference.trajectory import Trajectory
 from uuv_sim.metrics import QUANTITIES, PaperCase, assemble_metrics, error_series
 from uuv_sim.record import RunRecord
 from uuv_sim.setup_run import RunSetup, divergence_guard_of, faults_of
-from uuv_sim.simulate import SimResult, measured
+from uuv_sim.simulate import SimResult, carried, measured
 
 __all__ = [
     "BatchError",
@@ -111,18 +110,21 @@ def _take(p: Any, batched: Any, keep: NDArray[np.bool_]) -> Any:
 
 
 @functools.lru_cache(maxsize=4)
-def reference_table(trajectory: Trajectory, dt_ns: int, n: int) -> Array:
-    """The (n, 8) reference r_k of steps k = 0..n-1, exactly as :func:`~uuv_sim.simulate.simulate` computes it.
+def reference_table(trajectory: Trajectory, dt_ns: int, n: int) -> tuple[Array, Array]:
+    """The (n, 8) reference r_k of steps k = 0..n-1, exactly as :func:`~uuv_sim.simulate.simulate` computes it,
+    and the (n, 4) quaternions its messages carry.
 
     The reference does not depend on the state, so one table serves every run of a batch (and, cached
     per process, every batch of a campaign)."""
     table = np.empty((n, 8))
+    quats = np.empty((n, 4))
     for k in range(n):
         ref = reference_state(trajectory, k * dt_ns * 1e-9).as_array()
-        ref[3:5] = through_quaternion(ref[3], ref[4])
+        ref[:5], quats[k] = carried(ref[:5])
         table[k] = ref
     table.setflags(write=False)
-    return table
+    quats.setflags(write=False)
+    return table, quats
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -134,6 +136,8 @@ class BatchStep:
     """What the topics carry at step k for the runs still going (arrays (R, w); ``ref`` (8,) is shared).
 
     ``rows[j]`` is the index in the batch of the run whose values are row j (runs that stopped are gone).
+    ``q_eta`` (R, 4) and ``q_ref`` (4,) are the quaternions the pose (and ground truth) and the reference
+    messages carry (see :class:`~uuv_sim.record.RunRecord`).
     """
 
     k: int
@@ -146,6 +150,8 @@ class BatchStep:
     f: Array
     tau: Array
     rows: NDArray[np.intp]
+    q_eta: Array
+    q_ref: Array
 
 
 class Recorder(Protocol):
@@ -161,6 +167,7 @@ class FullRecorder:
 
     _WIDTHS: ClassVar[dict[str, int]] = {
         "eta": 5, "eta_true": 5, "nu_true": 5, "ref": 8, "eta_hat": 5, "nu_hat": 5, "f": 5, "tau": 3,
+        "q_eta": 4, "q_true": 4, "q_ref": 4,
     }
 
     def __init__(self) -> None:
@@ -182,6 +189,9 @@ class FullRecorder:
         a["nu_hat"][r, k] = s.nu_hat
         a["f"][r, k] = s.f
         a["tau"][r, k] = s.tau
+        a["q_eta"][r, k] = s.q_eta
+        a["q_true"][r, k] = s.q_eta
+        a["q_ref"][r, k] = s.q_ref
 
     def records(self, steps: NDArray[np.int64]) -> list[RunRecord]:
         """Run i's record: its first ``steps[i]`` steps (a stopped run keeps the step that stopped it)."""
@@ -423,7 +433,7 @@ def simulate_batch(
         for s in setups
     ])
     x_c = np.stack([ctl.initial_state() for _ in setups])
-    refs = reference_table(first.trajectory, first.dt_ns, n)
+    refs, ref_quats = reference_table(first.trajectory, first.dt_ns, n)
     dt, dt_ns = first.dt, first.dt_ns
     live = np.arange(b)  # batch index of each row of the arrays: the runs still going
     steps = np.full(b, n, dtype=np.int64)
@@ -438,7 +448,7 @@ def simulate_batch(
     for k in range(n):
         t_ns = k * dt_ns
         t = t_ns * 1e-9
-        eta = measured(x)
+        eta, q = carried(x[:, :5])
         ref = refs[k]
         eta_hat, nu_hat, f = obs.outputs(x_o, eta)
         stopped = divergence.stopped(eta, ref, t)  # checked before tau_k, as in simulate(); row -> reason
@@ -454,7 +464,8 @@ def simulate_batch(
                 tau_rec = tau.copy()
                 tau_rec[diverged] = np.nan
             recorder.record(BatchStep(k=k, t_ns=t_ns, eta=eta, nu_true=x[:, 5:], ref=ref, eta_hat=eta_hat,
-                                      nu_hat=nu_hat, f=f, tau=tau_rec, rows=live))
+                                      nu_hat=nu_hat, f=f, tau=tau_rec, rows=live, q_eta=np.stack(q, axis=-1),
+                                      q_ref=ref_quats[k]))
         x_next = plant.advance(x, tau, t, dt, pp, method=sc.integrator, substeps=sc.substeps)
         for row in np.flatnonzero(plant.out_of_domain(x_next, pp.pitch_guard)):
             stopped.setdefault(int(row), plant.stop_reason(x_next[row], t + dt, float(pitch_guards[row])))

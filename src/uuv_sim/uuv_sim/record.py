@@ -29,8 +29,9 @@ class RunRecord:
       subscriber sees them; the quaternions are kept because decoding and re-encoding them does not give
       the same bits back. The offline runner records the ones its topics would carry (from the plant's and
       the reference's own angles, as the nodes encode them), so the bag it writes equals the graph's bit
-      for bit; the bag reader fills them from the bag. ``None`` (a record built by hand): the bag writer
-      encodes the angles. /uuv/estimate needs none: ``eta_hat`` holds the observer's own angles.
+      for bit; the bag reader fills them from the bag. Where they are ``None`` or a row is NaN (a record
+      filled by hand), the bag writer encodes the angles. /uuv/estimate needs none: ``eta_hat`` holds
+      the observer's own angles.
     """
 
     t_ns: NDArray[np.int64]
