@@ -77,7 +77,7 @@ def render(res: dict[str, Any]) -> str:
     a(f"`{s['command']}`: {_n(s['steps'])} steps of `paper_helix` in {s['wall_s']:.1f} s = "
       f"**{_n(s['steps_per_s'])} steps/s** (repeats: {', '.join(_n(x) for x in s['repeats'])}); peak RSS "
       f"{s['peak_rss_mib']:.0f} MiB (an interpreter with the stack imported and set up: "
-      f"{res['baseline']['peak_rss_mib']:.0f} MiB; the record of a 1000 s run is 100,000 x 41 floats = 33 MB).")
+      f"{res['baseline']['peak_rss_mib']:.0f} MiB; the record of a 1000 s run is 100,000 x 53 floats = 42 MB).")
     a("")
     a(f"Profile (`{PROFILE_CMD}`): {prof['function_calls_per_step']:.0f} Python function calls per step, "
       f"{prof['profiled_s_per_step'] * 1e6:.0f} us per step under the profiler ({1e6 / s['steps_per_s']:.0f} us "
