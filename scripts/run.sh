@@ -17,7 +17,8 @@
 # (one log per process), and prints the real-time factor. Exit codes: 0 completed; 1 a node failed (the
 # reason is in run.yaml and the logs); 2 the scenario or the options were rejected (nothing written); 3 a
 # runtime guard stopped the run (pitch guard, divergence detector; the run directory is complete);
-# 130 / 143 SIGINT / SIGTERM (every process stopped, the bag finalized).
+# 130 / 143 SIGINT / SIGTERM (every process stopped, the bag finalized). If the recorder itself dies (SIGKILL)
+# the bag is recovered up to its last chunk on disk (uuv-bag recover; the damaged one kept as bag.unfinalized/).
 # Environment: UUV_ROS_DOMAIN_ID, UUV_RUN_PYTHON (see scripts/_ros_env.sh).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_ros_env.sh"
@@ -36,7 +37,7 @@ while [[ $# -gt 0 ]]; do
         --set) sets+=(--set "${2:?--set needs KEY=VALUE}"); shift 2 ;;
         --executor) executor="${2:?--executor needs events or single}"; shift 2 ;;
         --step-timeout) step_timeout="${2:?--step-timeout needs seconds}"; shift 2 ;;
-        -h | --help) sed -n '2,24p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h | --help) sed -n '2,22p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
         -*) die "unknown option '$1' (see --help)" ;;
         *) [[ -z "$scenario" ]] || die "one scenario only (got '$scenario' and '$1')"; scenario="$1"; shift ;;
     esac
@@ -139,6 +140,16 @@ case ${rcs[uuv_plant]} in
 esac
 stop_all
 
+recovered=""
+if [[ -d "$out/bag" && ! -f "$out/bag/metadata.yaml" ]]; then  # the recorder died before finalizing the bag
+    say "the recorder exited with code ${rcs[uuv_recorder]:-?} without finalizing the bag: recovering it (uuv-bag recover)"
+    if "$PY" -c 'import sys; from uuv_sim.cli import bag_main; sys.exit(bag_main(["recover", sys.argv[1]]))' "$out"; then
+        recovered=1
+    else
+        say "the bag could not be recovered (see above); the damaged bag is $out/bag"
+    fi
+fi
+
 status=0
 case ${rcs[uuv_plant]} in 0) ;; 3) status=3 ;; *) status=1 ;; esac
 for name in uuv_plant uuv_reference uuv_observer uuv_controller uuv_recorder; do
@@ -153,6 +164,7 @@ reason="$("$PY" -c 'import sys, yaml; print((yaml.safe_load(open(sys.argv[1])).g
 case "$reason" in
     "") ;;
     running*) say "the recorder did not finish the run directory (see its log); the bag may not be finalized" ;;
+    *"uuv-bag recover"*) say "the run is incomplete: $reason" ;;
     *) say "the run ended early: $reason" ;;
 esac
 summary="$(grep -hoE '[0-9]+ steps, .*real-time factor [0-9.na]+' "$out/logs/uuv_plant.log" | tail -n 1 || true)"

@@ -317,6 +317,55 @@ def test_killed_node_is_named_and_the_run_ends_cleanly(tmp_path: Path) -> None:
     _assert_prefix_equals_offline(out, k)
 
 
+@pytest.mark.timeout(300)
+def test_killed_recorder_loses_only_what_it_held_in_memory(tmp_path: Path) -> None:
+    """SIGKILL the recorder mid-run: its bag has no footer and no metadata.yaml, so run.sh recovers it
+    (uuv-bag recover): every step in a chunk that reached the disk is read back, bit for bit the offline
+    runner's, and the run directory is finished (run.yaml says why it is short, metrics.json, figures/)."""
+    import signal
+    import time
+
+    from uuv_sim.bag import read_record
+    from uuv_sim.recover import complete_prefix
+
+    out = tmp_path / "recorder_killed"
+    proc = _start_run(out, DOMAIN_OFFSET + 10, "--duration", "60")  # the graph goes on without its recorder
+    try:
+        mcap = next((out / "bag").glob("*.mcap"))
+        deadline = time.monotonic() + 60
+        while complete_prefix(mcap.read_bytes())[1] < 3:  # three chunks on disk
+            assert proc.poll() is None and time.monotonic() < deadline, "no chunk reached the disk"
+            time.sleep(0.2)
+        recorder = [p for p in _processes_mentioning(str(out)) if b"uuv_sim.recorder" in Path(f"/proc/{p}/cmdline")
+                    .read_bytes()]
+        assert len(recorder) == 1, recorder
+        os.kill(recorder[0], signal.SIGKILL)
+        on_disk = mcap.read_bytes()  # what the killed recorder left
+        stdout, _ = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, stdout
+    assert "without finalizing the bag: recovering it" in stdout and "recovered " in stdout, stdout
+    assert _processes_mentioning(str(out)) == [], "run.sh left processes behind"
+    assert (out / "bag.unfinalized").is_dir() and (out / "bag" / "metadata.yaml").is_file()
+    _, chunks, footer = complete_prefix(on_disk)
+    assert chunks >= 3 and not footer
+    counts = _bag_counts(out)  # rosbags reads the recovered bag
+    assert len(counts) == 7
+    complete = min(counts.values())
+    assert complete >= 3 * 100, counts  # a 1 MiB chunk holds ~200 steps of the 7 topics
+    assert max(counts.values()) - complete <= 1, counts  # a chunk may end inside a step
+    _assert_prefix_equals_offline(out, complete)
+    meta = yaml.safe_load((out / "run.yaml").read_text())
+    assert meta["run"]["completed"] is False
+    assert f"uuv-bag recover kept {complete} complete steps of 6000" in meta["run"]["stop_reason"]
+    assert meta["run"]["recovered"]["chunks"] >= chunks
+    assert json.loads((out / "metrics.json").read_text())["run"]["stop_reason"] == meta["run"]["stop_reason"]
+    assert len(list((out / "figures").glob("*.png"))) == 7
+    assert len(read_record(out)) == max(counts.values())
+
+
 def test_rejected_scenario_exits_2_and_writes_nothing(tmp_path: Path) -> None:
     env = {**os.environ, "UUV_ROS_DOMAIN_ID": str(domain_id(DOMAIN_OFFSET + 4)), "UUV_RUN_PYTHON": sys.executable}
     out = tmp_path / "never"

@@ -94,6 +94,11 @@ def bag_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", type=Path, metavar="DIR")
     p.add_argument("--out", type=Path, metavar="FIGDIR", help="figure directory (default DIR/figures)")
     p.set_defaults(func=run_plot)
+    p = sub.add_parser("recover", parents=[common], help="recover the bag of a run whose recorder died before "
+                       "finalizing it, then finish the run directory (run.yaml, metrics.json, figures/)")
+    p.add_argument("dir", type=Path, metavar="DIR", help="run directory")
+    p.add_argument("--no-figures", action="store_true", help="skip figures/")
+    p.set_defaults(func=run_recover)
     return parser
 
 
@@ -347,6 +352,16 @@ def run_plot(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------------------------------------
 # entry points
+
+
+def run_recover(args: argparse.Namespace) -> int:
+    from uuv_sim.recover import recover_run_dir
+
+    rec = recover_run_dir(args.dir, figures=not args.no_figures)
+    _say(args, f"recovered {rec.report()}")
+    _say(args, f"the damaged bag is kept as {Path(args.dir) / 'bag.unfinalized'}; run.yaml, metrics.json and "
+               "figures/ are written from the recovered bag")
+    return 0
 
 
 def _one_line(err: BaseException) -> str:
