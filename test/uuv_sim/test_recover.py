@@ -13,7 +13,7 @@ from rosbags.highlevel import AnyReader
 
 from uuv_sim.bag import BagError, load_bag
 from uuv_sim.cli import bag_main, sim_main
-from uuv_sim.recover import complete_prefix, needs_recovery, recover_bag, recover_run_dir
+from uuv_sim.recover import complete_prefix, needs_recovery, recover_bag
 
 REPO = Path(__file__).resolve().parents[2]
 HELIX = REPO / "config" / "scenarios" / "paper_helix.yaml"

@@ -588,6 +588,10 @@ def load_bag(path: str | Path) -> BagContents:
     bpath = bag_dir(path)
     if not bpath.exists():
         raise BagError(f"{bpath}: no such bag directory")
+    if not (bpath / "metadata.yaml").exists():
+        hint = (" (a bag whose writer died before finalizing it: recover it with `uuv-bag recover RUN_DIR`)"
+                if list(bpath.glob("*.mcap")) else "")
+        raise BagError(f"{bpath}: not a finalized rosbag2 directory: no metadata.yaml{hint}")
     raws: dict[str, list[bytes]] = {t: [] for t in TOPICS}
     mismatched = dict.fromkeys(TOPICS, 0)
     try:
