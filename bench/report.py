@@ -141,6 +141,8 @@ def render(res: dict[str, Any]) -> str:
     a("")
     if g:
         L.extend(render_graph(res))
+    a(OPEN)
+    a("")
     return "\n".join(L) + "\n"
 
 
@@ -250,8 +252,10 @@ def render_graph(res: dict[str, Any]) -> list[str]:
             c["WrenchStamped, ours: encode"] + c["WrenchStamped, ours: decode"])
     cores = sum(work.values()) + codec_us
     floor = 22 * msg / 2 + cores  # 7 publishes + 15 receipts at half a one-way message each, plus the numpy work
+    costs = [v["cpu_us_per_message"] for v in hop["variants"]] if hop else [float("nan")]
     a(GRAPH_NOTES.format(cpu_total=sum(cpu.values()), msg=msg, half=msg / 2, messaging=22 * msg / 2, cores=cores,
-                         floor=floor, ratio=sum(cpu.values()) / floor, ceiling=2 * 10_000 / floor))
+                         floor=floor, ratio=sum(cpu.values()) / floor, ceiling=2 * 10_000 / floor,
+                         lo=min(costs), hi=max(costs), need=sum(cpu.values()) / 1000.0))
     a("")
     return L
 
@@ -263,7 +267,7 @@ and (28)) and the controller's Euler step. Written once, with numpy, over leadin
 Python calls of the profile and, inside them, well over a thousand numpy operations on 3- to 20-element
 arrays, each costing ~0.2-1 us of interpreter and ufunc dispatch whatever the arithmetic: the
 floating-point work of a step is a few thousand flops (~1 us), the rest is overhead. The single run is
-bound by call overhead (the same step on 1,000 runs at once costs ~3.5 ms, ~3.5 us per run, see below).
+bound by call overhead (the same step on 1,000 runs at once costs under 4 us per run, see below).
 Routes evaluated:
 
 | route | measured | verdict |
@@ -283,7 +287,11 @@ numpy's per-element cost; the horizon does not change it (the reference table is
 online statistics, not the records, so 1000 runs x 100,000 steps need the same few tens of MiB as 1000 runs
 x 1,000 steps (the robustness campaign ran 2000 x 100,000 steps in chunks of 400 runs; a campaign worker
 process peaks at ~150 MiB, see below).
-Runs that stop are dropped from the arrays, so they cost nothing afterwards.
+Runs that stop are dropped from the arrays, so they cost nothing afterwards, and a stop costs O(B): the
+remaining rows of the stacked parameters are taken. (Before issue 5's last commits every stop restacked the
+parameters of every remaining run from its scenario, which made the cost quadratic in B: 130,390
+run-steps/s at B = 1000 and 70,863 at B = 3000, measured just before the fix and kept in
+`git show 5740c97:docs/performance.md`.)
 
 **The 1,000,000 run-steps/s target is missed** (best row above). The profile of the batched step below
 shows why: the time is spread over the same ~40 small functions as the single run, each now a numpy
@@ -303,6 +311,19 @@ pinned with the rest of the stack, a scheduler and workers that start with `dask
 the progress bar and the incremental table; the work is independent numpy chunks, so Ray's actors,
 object store and GPU scheduling would add weight and start-up time and buy nothing."""
 
+OPEN = """## Open: what would meet the missed targets
+
+- **One run >= 100,000 steps/s, batched >= 1,000,000 run-steps/s**: the laws as compiled per-element
+  kernels (numba loops over the batch axis, or C), called by the nodes, the offline runner and the batch
+  alike, so that graph = offline = batch stays bit for bit; every documented figure would then be
+  regenerated (their last bits change with the math library). Not done in issue 5: it is a rewrite of every
+  core and of the batch loop.
+- **Graph >= 20x on 2 cores**: fewer messages per step than design section 4's 7 topics to 15
+  subscriptions, a cheaper per-message path than rclpy (C++ nodes), or more cores (the floor above).
+- **2 campaign processes on 2 cores scale 1.3x, not 2x**: each process gets half the runs, so half the batch
+  size, and pays its own start-up and reference table; with campaigns of a few hundred runs the bigger
+  batch of one process wins back most of the second core."""
+
 GRAPH_NOTES = """### Why the graph misses 20x, and what was cut
 
 The multi-process graph is CPU-bound: the five processes together use {cpu_total:,.0f} us of CPU per step
@@ -310,8 +331,8 @@ The multi-process graph is CPU-bound: the five processes together use {cpu_total
 contract of design section 4 moves 7 messages to 15 subscriptions (/clock -> reference, recorder; the
 pose -> observer, controller, recorder; ground truth -> recorder; reference, estimate and injection ->
 controller, recorder; the wrench -> plant, observer, recorder). One message between two rclpy processes
-costs about {msg:.0f} us of CPU, publish and receipt together, even with the machine to itself (ping-pong
-table), whatever the transport or QoS. Counting a publish and a receipt at half of that each, the 7
+costs at least {msg:.0f} us of CPU, publish and receipt together, even with the machine to itself
+(ping-pong table: the cheapest transport and QoS tried). Counting a publish and a receipt at half of that each, the 7
 publishes and 15 receipts of a step need about 22 x {half:.0f} = {messaging:,.0f} us, and the nodes' numpy
 work and codec about {cores:,.0f} us more (tables above): a floor of about {floor:,.0f} us of CPU per step,
 i.e. at most {ceiling:.0f}x real time on 2 perfectly shared cores, before any contention. The graph uses
@@ -325,12 +346,13 @@ intra-process, without the transport.
 The levers the issue names, each measured:
 - **Executor**: the EventsExecutor (shipped) against the SingleThreadedExecutor, first table.
 - **Message construction**: nodes publish pre-serialized bytes built by a struct codec and take raw bytes
-  (`raw=True`), never rclpy message objects (codec table: 4 us to encode an Odometry against 24 us with
-  rclpy, 10 us to decode against 41 us).
-- **QoS and transport**: reliable KEEP_ALL (shipped) against KEEP_LAST, and Fast DDS's UDP loopback
-  (what localhost discovery selects), its builtin SHM + UDP (subnet discovery) and XML profiles with SHM or
-  UDP only (bench/alternatives/fastdds_*.xml): the ping-pong cost is the same within ~10 % for all, so
-  reliable KEEP_ALL stays (section 4 asks for reliable; KEEP_ALL never drops a sample for a slow recorder).
+  (`raw=True`), never rclpy message objects (codec table: several times cheaper than rclpy's classes).
+- **QoS and transport**: reliable KEEP_ALL (shipped) against KEEP_LAST, and Fast DDS's transports under
+  localhost discovery (shipped) and subnet discovery (its builtin SHM + UDP), and XML profiles with SHM +
+  loopback UDP or loopback UDP only (bench/alternatives/fastdds_*.xml): {lo:.0f}-{hi:.0f} us of CPU per message across all of them
+  (ping-pong table), a spread of tens of per cent where 20x needs the per-step cost divided by about
+  {need:.0f}. Reliable KEEP_ALL stays (section 4 asks for reliable; KEEP_ALL never drops a sample for a slow
+  recorder), and so does localhost discovery (runs stay private to the machine).
 - **Hops per step**: already the minimum of the contract (no node publishes or subscribes to anything the
   contract does not name); the observer's and the plant's RK4 both start on the wrench and overlap. What a
   hop costs beyond the ping-pong latency is waiting for a core (every-hop table).
