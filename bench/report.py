@@ -61,7 +61,7 @@ def render(res: dict[str, Any]) -> str:
     rob = res.get("campaign_robustness")
     if rob:
         a(f"| the 1000-draw robustness campaign, 2 processes, chunks of {rob['chunk_runs']} runs | - | "
-          f"{_n(rob['run_steps_per_s'])} | {rob['runs']} runs x 1000 s in {rob['wall_s'] / 60:.1f} min, load {rob['load']} |")
+          f"{_n(rob['run_steps_per_s'])} | {rob['runs']} runs x 1000 s in {rob['wall_s'] / 60:.1f} min, {rob['load']} |")
     if g and g.get("real_time_factor"):
         a(f"| ROS graph, real-time factor, nodes in separate processes | >= 20x | {g['real_time_factor']:.1f}x | "
           f"{'met' if g['real_time_factor'] >= 20 else '**missed**'} |")
@@ -128,14 +128,10 @@ def render(res: dict[str, Any]) -> str:
     if rob:
         a(f"The robustness campaign itself (`{rob['command']}`, docs/robustness.md): {rob['runs']} runs, "
           f"{rob['run_steps']:,} run-steps in {rob['wall_s']:.0f} s = **{_n(rob['run_steps_per_s'])} run-steps/s** on 2 "
-          f"processes with chunks of {rob['chunk_runs']} runs, at a load of {rob['load']}. Big chunks matter: B = 1000 "
-          "runs per batch is ~1.8x faster per run-step than B = 200 (idle spot checks), so the local default makes "
-          "two chunks per worker of up to 1000 runs. The speed-up of 2 processes over 1 could not be measured on an "
-          "idle machine in this session; with 2 cores and independent chunks it is bounded by 2x.")
-        a("")
-    if res.get("campaign_measured"):
-        a(f"(Campaign rows remeasured separately, load average {' / '.join(res['campaign_measured'])} at the end: "
-          "the 2-process figure competes with other work for the same 2 cores.)")
+          f"processes with chunks of {rob['chunk_runs']} runs, {rob['load']} ({rob.get('total_wall_s', 0) / 60:.1f} "
+          "min with the worst-run reruns and figures). Big chunks matter (the batch table: run-steps/s grow with B "
+          "up to B ~ 1000), so the local default gives each worker two chunks of up to 1000 runs; with fewer runs "
+          "than that, as in the 400-run rows above, two processes each get a smaller batch.")
         a("")
     a(CAMPAIGN_NOTES)
     a("")
@@ -285,8 +281,8 @@ BATCH_NOTES = """Throughput grows with B until the per-call overhead is amortize
 numpy's per-element cost; the horizon does not change it (the reference table is built once per process,
 0.35 s for 10,000 steps). Memory does not grow with the horizon either: the batch keeps O(B) state and
 online statistics, not the records, so 1000 runs x 100,000 steps need the same few tens of MiB as 1000 runs
-x 1,000 steps (the robustness campaign ran 2000 x 100,000 steps in chunks of 400 runs; a campaign worker
-process peaks at ~150 MiB, see below).
+x 1,000 steps (the rows at 1,000 to 10,000 steps; the robustness campaign ran 2000 x 100,000 steps in chunks
+of 500 runs; worker peak RSS in the campaign table below).
 Runs that stop are dropped from the arrays, so they cost nothing afterwards, and a stop costs O(B): the
 remaining rows of the stacked parameters are taken. (Before issue 5's last commits every stop restacked the
 parameters of every remaining run from its scenario, which made the cost quadratic in B: 130,390

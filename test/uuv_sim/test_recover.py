@@ -32,6 +32,11 @@ def _messages(bag: Path) -> list[tuple[str, int, bytes]]:
         return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
 
 
+def _qos(bag: Path) -> dict[str, object]:
+    with AnyReader([bag]) as reader:
+        return {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+
+
 def _kill(bag: Path, cut: float) -> tuple[Path, int]:
     """What a SIGKILLed recorder leaves: no metadata.yaml, the file cut at ``cut`` of its data section (inside a
     chunk: a partly written record). Returns the file and the number of chunks complete before the cut."""
@@ -48,7 +53,7 @@ def _kill(bag: Path, cut: float) -> tuple[Path, int]:
 def test_recover_bag_keeps_every_complete_chunk(run_dir: Path, tmp_path: Path) -> None:
     bag = tmp_path / "bag"
     shutil.copytree(run_dir / "bag", bag)
-    original = _messages(bag)
+    original, qos = _messages(bag), _qos(bag)
     mcap, chunks = _kill(bag, 0.8)
     assert chunks >= 2 and needs_recovery(bag)
     with pytest.raises(BagError):
@@ -58,6 +63,7 @@ def test_recover_bag_keeps_every_complete_chunk(run_dir: Path, tmp_path: Path) -
     got = _messages(tmp_path / "recovered")
     assert 0 < len(got) < len(original)
     assert got == original[: len(got)]  # the same messages, bytes and log times, in the same order
+    assert _qos(tmp_path / "recovered") == qos  # and the QoS the writer offered
     assert sum(rec.messages.values()) == len(got)
     assert rec.steps == min(rec.messages.values()) > 500
 

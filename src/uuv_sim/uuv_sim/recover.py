@@ -95,7 +95,6 @@ def recover_bag(bag: str | Path, out: str | Path) -> Recovery:
     from rosbags.rosbag2.errors import ReaderError
     from rosbags.rosbag2.storage_mcap import McapReader
 
-    from uuv_sim.recorder import KEEP_ALL_QOS
 
     bag, out = Path(bag), Path(out)
     files = sorted(bag.glob("*.mcap"))
@@ -113,9 +112,11 @@ def recover_bag(bag: str | Path, out: str | Path) -> Recovery:
         try:
             reader.open()
             conns = [c for c in reader.connections if c.topic in TOPICS]
+            offered = [q for c in conns for q in getattr(c.ext, "offered_qos_profiles", [])[:1]]
             custom = {"uuv_sim.source": "ROS 2 graph (uuv_recorder), recovered by uuv-bag recover",
                       "uuv_sim.recovered_from": str(files[0])}
-            with BagWriter(out, custom_data=custom, qos=KEEP_ALL_QOS) as writer:
+            # the QoS the recorder recorded (the same on every topic), else BagWriter's default
+            with BagWriter(out, custom_data=custom, **({"qos": offered[0]} if offered else {})) as writer:
                 for conn, t_ns, raw in reader.messages(conns):
                     writer.write_raw(conn.topic, t_ns, raw)
                 counts = dict(writer.counts)
