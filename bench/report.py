@@ -313,7 +313,13 @@ OPEN = """## Open: what would meet the missed targets
   kernels (numba loops over the batch axis, or C), called by the nodes, the offline runner and the batch
   alike, so that graph = offline = batch stays bit for bit; every documented figure would then be
   regenerated (their last bits change with the math library). Not done in issue 5: it is a rewrite of every
-  core and of the batch loop.
+  core and of the batch loop. What it would buy, measured on the plant alone
+  (`bench/alternatives/numba_kernel_probe.py`, numba 0.68.1 in a scratch venv, one run of the probe): the
+  plant's RK4 step takes 1.0 us called from Python for one run (the numpy step: ~125 us, core-work table) and
+  0.37 us per run-step looped over 1000 runs inside one compiled call. The plant is about a quarter of a
+  step's numpy work, so both targets come within reach only with the whole step compiled, the loop
+  included: at ~1 us of Python dispatch per compiled call, a step that makes a handful of calls from Python
+  already costs most of the 10 us that 100,000 steps/s allow.
 - **Graph >= 20x on 2 cores**: fewer messages per step than design section 4's 7 topics to 15
   subscriptions, a cheaper per-message path than rclpy (C++ nodes), or more cores (the floor above).
 - **2 campaign processes on 2 cores scale 1.3x, not 2x**: each process gets half the runs, so half the batch

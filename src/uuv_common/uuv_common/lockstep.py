@@ -79,9 +79,9 @@ __all__ = [
     "spin_until_done",
 ]
 
-#: Measured on the 30 s paper helix (2 shared cores): all four nodes in one process, real-time factor 7-10
-#: with EventsExecutor against 3.5 with SingleThreadedExecutor; one process per node (scripts/run.sh,
-#: 60 s), 4.4-5.7 against 2.4. rclpy 7.1's EventsExecutor needs :func:`spin_until_done` (see there).
+#: The EventsExecutor roughly doubles the multi-process graph's real-time factor over the
+#: SingleThreadedExecutor (docs/performance.md, "ROS graph": `python -m bench.measure graph --executor ...`).
+#: rclpy 7.1's EventsExecutor needs :func:`spin_until_done` (see there).
 DEFAULT_EXECUTOR: Final = "events"
 
 #: Who publishes each section-4 topic (for error messages and the default peer lists).
