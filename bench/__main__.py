@@ -120,8 +120,10 @@ def main(argv: list[str] | None = None) -> int:
     if not a.no_graph:
         gdur = "20" if q else "100"
         res["graph"] = median_run("graph", r, "--duration", gdur)
+        res["graph_traced"] = median_run("graph", 1, "--duration", gdur, "--trace")
         res["graph_single"] = median_run("graph", r, "--duration", gdur, "--executor", "single")
         res["inprocess"] = median_run("inprocess", r, "--duration", gdur)
+        res["inprocess_traced"] = median_run("inprocess", 1, "--duration", gdur, "--trace")
         res["hop"] = measure("hop", "--round-trips", "1000" if q else "5000")
         res["codec"] = measure("codec", "--runs", "2000" if q else "20000")
         res["corework"] = measure("corework", "--runs", "500" if q else "3000")

@@ -134,22 +134,23 @@ def _traced(trace_dir: Path) -> dict[str, Any]:
     return breakdown(rows) if rows else {}
 
 
-def graph(duration: float, executor: str = "events") -> dict[str, Any]:
-    """scripts/run.sh (one process per node and the recorder) with --trace: the real-time factor the plant
-    reports, and the per-hop breakdown, CPU per step and peak RSS of every process from the traces."""
+def graph(duration: float, executor: str = "events", trace: bool = False) -> dict[str, Any]:
+    """scripts/run.sh (one process per node and the recorder): the real-time factor the plant reports; with
+    ``trace`` (run.sh --trace) also the per-hop breakdown, CPU per step and peak RSS of every process."""
     run_sh = REPO / "scripts" / "run.sh"
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        cmd = ["bash", str(run_sh), str(HELIX), "--out", f"{tmp}/run", "--duration", str(duration), "--trace",
-               "--executor", executor]
+        cmd = ["bash", str(run_sh), str(HELIX), "--out", f"{tmp}/run", "--duration", str(duration),
+               "--executor", executor, *(["--trace"] if trace else [])]
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, check=False)
         wall = time.perf_counter() - t0
-        trace = _traced(Path(tmp) / "run" / "logs")
+        traced = _traced(Path(tmp) / "run" / "logs") if trace else {}
     text = proc.stdout + proc.stderr
     m = re.search(r"uuv_plant: .*real[- ]time factor ([0-9.]+)", text)
     return {"available": proc.returncode == 0, "returncode": proc.returncode, "duration_s": duration, "wall_s": wall,
             "executor": executor, "real_time_factor": float(m.group(1)) if m else None,
-            "peak_rss_children_mib": _rss_mib(resource.RUSAGE_CHILDREN), "trace": trace, "tail": text[-1500:]}
+            "traced": trace, "peak_rss_children_mib": _rss_mib(resource.RUSAGE_CHILDREN), "trace": traced,
+            "tail": text[-1500:]}
 
 
 #: Transport / QoS variants of the two-process ping-pong (bench/alternatives/dds_hop.py): (label, env, qos).
@@ -250,9 +251,9 @@ def hop(n: int) -> dict[str, Any]:
     return {"round_trips": n, "variants": out}
 
 
-def inprocess(duration: float) -> dict[str, Any]:
+def inprocess(duration: float, trace: bool = False) -> dict[str, Any]:
     """The same graph with every node and the recorder in ONE process on one EventsExecutor (no finishing
-    of the run directory: the bag is closed, metrics and figures are not computed)."""
+    of the run directory: the bag is closed, metrics and figures are not computed); ``trace`` as for graph."""
     import os
 
     import rclpy
@@ -270,7 +271,8 @@ def inprocess(duration: float) -> dict[str, Any]:
     setup = load_setup(HELIX, overrides)
     with tempfile.TemporaryDirectory() as tmp:
         params = write_params(Path(tmp) / "params.yaml", node_parameters(
-            setup, scenario_file=HELIX, overrides=overrides, run_dir=Path(tmp) / "run", trace_dir=tmp))
+            setup, scenario_file=HELIX, overrides=overrides, run_dir=Path(tmp) / "run",
+            trace_dir=tmp if trace else None))
         ctx = Context()
         rclpy.init(context=ctx, domain_id=150 + os.getpid() % 60, args=["--ros-args", "--params-file", str(params)])
         executor = make_executor("events", ctx)
@@ -291,10 +293,10 @@ def inprocess(duration: float) -> dict[str, Any]:
         for n in [*nodes, recorder]:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
-        trace = _traced(Path(tmp))
-    return {"available": ok, "duration_s": duration, "loop_wall_s": loop_wall,
+        traced = _traced(Path(tmp)) if trace else {}
+    return {"available": ok, "duration_s": duration, "loop_wall_s": loop_wall, "traced": trace,
             "real_time_factor": sim / loop_wall if loop_wall > 0 else None, "peak_rss_mib": _rss_mib(),
-            "trace": trace}
+            "trace": traced}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -308,6 +310,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=100.0)
     p.add_argument("--round-trips", type=int, default=5000)
     p.add_argument("--executor", choices=("events", "single"), default="events")
+    p.add_argument("--trace", action="store_true", help="graph / inprocess: trace every process (the per-hop "
+                   "breakdown; costs about 1 us per message)")
     a = p.parse_args(argv)
     a.runs_given = "--runs" in (argv if argv is not None else sys.argv[1:])
     out: dict[str, Any]
@@ -328,9 +332,9 @@ def main(argv: list[str] | None = None) -> int:
     elif a.kind == "hop":
         out = hop(a.round_trips)
     elif a.kind == "inprocess":
-        out = inprocess(a.duration)
+        out = inprocess(a.duration, a.trace)
     else:
-        out = graph(a.duration, a.executor)
+        out = graph(a.duration, a.executor, a.trace)
     print(json.dumps(out))
     return 0
 

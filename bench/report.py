@@ -36,9 +36,11 @@ def render(res: dict[str, Any]) -> str:
     a = L.append
     a("# Performance" + quick)
     a("")
-    a(f"Measured {res['started']} by `bash bench/run.sh` (`python -m bench`; every figure is the median of "
-      f"{len(s['repeats'])} repeats, each in a fresh process; per-figure commands below). Raw numbers: "
-      "`bench/results.json`.")
+    a(f"Measured {res['started']} by `bash bench/run.sh` (`python -m bench`; every speed figure is the median of "
+      f"{len(s['repeats'])} repeats, each in a fresh process, except the traced graph runs, the profiles, the "
+      "ping-pong (one run of 5,000 round trips), the codec and core-work timings (best of 3 within one process) "
+      "and the robustness campaign (its own command, kept from its last run); per-figure commands below). Raw "
+      "numbers: `bench/results.json`.")
     a("")
     a(f"**Machine**: {m['cpu']}, {m['cores']} cores, {m['memory']}; Python {m['python']}, numpy {m['numpy']} "
       f"(SIMD: {', '.join(m['numpy_simd']) or 'baseline'}); {m['platform']}; {load}.")
@@ -153,6 +155,7 @@ def render_graph(res: dict[str, Any]) -> list[str]:
     """The ROS graph section: real-time factors, the per-hop breakdown, CPU and memory per process, and
     the per-message costs that bound it."""
     g, gs, ip, hop, codec = (res.get(k) for k in ("graph", "graph_single", "inprocess", "hop", "codec"))
+    gt, it_ = res.get("graph_traced") or g, res.get("inprocess_traced") or ip
     L: list[str] = []
     a = L.append
     a('<a id="ros-graph"></a>')
@@ -161,15 +164,18 @@ def render_graph(res: dict[str, Any]) -> list[str]:
     a("| configuration | real-time factor | repeats | command |")
     a("|---|---|---|---|")
     for label, x in (("separate processes (scripts/run.sh), EventsExecutor", g),
+                      ("the same, traced (`--trace`: the breakdown below)", res.get("graph_traced")),
                       ("separate processes, SingleThreadedExecutor", gs),
-                      ("one process, one EventsExecutor (nodes + recorder)", ip)):
+                      ("one process, one EventsExecutor (nodes + recorder)", ip),
+                      ("the same, traced", res.get("inprocess_traced"))):
         if x:
             reps = ", ".join(f"{v:.2f}" for v in x["repeats"] if v is not None)
             a(f"| {label} | **{x['real_time_factor']:.2f}** | {reps} | `{x['command']}` |")
     a("")
-    t = g["trace"]
+    t = gt["trace"]
     cp, period = t["critical_path"], t["step_period"]
-    a(f"### Where a step goes (separate processes; the median repeat, {t['steps']:,} steps after the first 100)")
+    a(f"### Where a step goes (separate processes, traced: `{gt['command']}`; {t['steps']:,} steps after the "
+      "first 100)")
     a("")
     a("Every node traced its receipts and publishes on CLOCK_MONOTONIC (`scripts/run.sh --trace`, "
       "uuv_common/steptrace.py); a step k -> k+1 is the chain below, and the segment means add up to the "
@@ -204,11 +210,11 @@ def render_graph(res: dict[str, Any]) -> list[str]:
     for k, st in t["callbacks"].items():
         a(f"| {k} | {st['median_us']:,.0f} | {st['p90_us']:,.0f} |")
     a("")
-    if ip and ip.get("trace", {}).get("critical_path"):
-        it = ip["trace"]
-        a(f"One process (`{ip['command']}`): step period {_us(it['step_period'])} (mean | median | p90 us); the "
-          f"process uses {max(it['cpu_us_per_step'].values()):,.0f} us of CPU per step, peak RSS "
-          f"{ip['peak_rss_mib']:.0f} MiB. Critical path means: "
+    if it_ and it_.get("trace", {}).get("critical_path"):
+        it = it_["trace"]
+        a(f"One process, traced (`{it_['command']}`): step period {_us(it['step_period'])} (mean | median | p90 "
+          f"us); the process uses {max(it['cpu_us_per_step'].values()):,.0f} us of CPU per step, peak RSS "
+          f"{it_['peak_rss_mib']:.0f} MiB. Critical path means: "
           + "; ".join(f"{k} {v['mean_us']:,.0f}" for k, v in it["critical_path"].items()) + " us.")
         a("")
     if hop:
@@ -251,7 +257,8 @@ def render_graph(res: dict[str, Any]) -> list[str]:
     costs = [v["cpu_us_per_message"] for v in hop["variants"]] if hop else [float("nan")]
     a(GRAPH_NOTES.format(cpu_total=sum(cpu.values()), msg=msg, half=msg / 2, messaging=22 * msg / 2, cores=cores,
                          floor=floor, ratio=sum(cpu.values()) / floor, ceiling=2 * 10_000 / floor,
-                         lo=min(costs), hi=max(costs), need=sum(cpu.values()) / 1000.0))
+                         lo=min(costs), hi=max(costs), need=sum(cpu.values()) / 1000.0,
+                         busy=sum(cpu.values()) / period["mean_us"]))
     a("")
     return L
 
@@ -328,19 +335,21 @@ OPEN = """## Open: what would meet the missed targets
 
 GRAPH_NOTES = """### Why the graph misses 20x, and what was cut
 
-The multi-process graph is CPU-bound: the five processes together use {cpu_total:,.0f} us of CPU per step
-(table above), and 2 cores give 2 x 10 ms / 20 = 1,000 us of CPU per step at 20x real time. Per step the
+The multi-process graph is limited by CPU: the five processes together use {cpu_total:,.0f} us of CPU per
+step (traced run, table above; {busy:.1f} of the 2 cores busy on average), and 2 cores give
+2 x 10 ms / 20 = 1,000 us of CPU per step at 20x real time. Per step the
 contract of design section 4 moves 7 messages to 15 subscriptions (/clock -> reference, recorder; the
 pose -> observer, controller, recorder; ground truth -> recorder; reference, estimate and injection ->
 controller, recorder; the wrench -> plant, observer, recorder). One message between two rclpy processes
 costs at least {msg:.0f} us of CPU, publish and receipt together, even with the machine to itself
 (ping-pong table: the cheapest transport and QoS tried). Counting a publish and a receipt at half of that each, the 7
 publishes and 15 receipts of a step need about 22 x {half:.0f} = {messaging:,.0f} us, and the nodes' numpy
-work and codec about {cores:,.0f} us more (tables above): a floor of about {floor:,.0f} us of CPU per step,
-i.e. at most {ceiling:.0f}x real time on 2 perfectly shared cores, before any contention. The graph uses
-{ratio:.1f}x that floor: with 5 busy processes on 2 cores every publish wakes a reader that preempts the publisher, and each receipt crosses two threads
-(Fast DDS's receive thread, then the executor's). **20x is missed, and cannot be met on this machine with
-rclpy and Fast DDS under the section-4 topics**: it would need fewer messages per step (a contract
+work and codec about {cores:,.0f} us more (tables above): an estimate of about {floor:,.0f} us of CPU per
+step, i.e. about {ceiling:.0f}x real time on 2 perfectly shared cores, before any contention. (An estimate,
+not a bound: a subscriber that takes several messages per wake-up, as the recorder and the controller may,
+pays less than the ping-pong's one wake-up per message.) The graph uses {ratio:.1f}x that estimate: with 5 busy processes on 2 cores every publish wakes a reader that preempts the publisher, and each receipt crosses two threads
+(Fast DDS's receive thread, then the executor's). **20x is missed, and by this estimate is out of reach
+on this machine with rclpy and Fast DDS under the section-4 topics**: it would need fewer messages per step (a contract
 change, e.g. the recorder fed by one multiplexed topic), nodes with a cheaper per-message path than rclpy
 (C++; rclcpp is not in the PyPI set here, so not measured), or more cores. In one process (first table) the nodes share one core, and Fast DDS delivers their messages
 intra-process, without the transport.

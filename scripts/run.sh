@@ -92,7 +92,18 @@ stop_all() {  # SIGINT to every live process; after a grace period SIGTERM, then
         done
     done
 }
-on_signal() { say "interrupted (SIG$1): stopping every process; the recorder finalizes the bag"; stop_all; exit "$2"; }
+recover_if_needed() {  # the recorder died (e.g. SIGKILL) before finalizing the bag: keep every chunk on disk
+    [[ -d "$out/bag" && ! -f "$out/bag/metadata.yaml" ]] || return 0
+    say "the recorder ended without finalizing the bag: recovering it (uuv-bag recover)"
+    "$PY" -c 'import sys; from uuv_sim.cli import bag_main; sys.exit(bag_main(["recover", sys.argv[1]]))' "$out" \
+        || say "the bag could not be recovered (see above); the damaged bag is $out/bag"
+}
+on_signal() {
+    say "interrupted (SIG$1): stopping every process; the recorder finalizes the bag"
+    stop_all
+    recover_if_needed
+    exit "$2"
+}
 trap stop_all EXIT
 trap 'on_signal INT 130' INT
 trap 'on_signal TERM 143' TERM
@@ -140,15 +151,7 @@ case ${rcs[uuv_plant]} in
 esac
 stop_all
 
-recovered=""
-if [[ -d "$out/bag" && ! -f "$out/bag/metadata.yaml" ]]; then  # the recorder died before finalizing the bag
-    say "the recorder exited with code ${rcs[uuv_recorder]:-?} without finalizing the bag: recovering it (uuv-bag recover)"
-    if "$PY" -c 'import sys; from uuv_sim.cli import bag_main; sys.exit(bag_main(["recover", sys.argv[1]]))' "$out"; then
-        recovered=1
-    else
-        say "the bag could not be recovered (see above); the damaged bag is $out/bag"
-    fi
-fi
+recover_if_needed
 
 status=0
 case ${rcs[uuv_plant]} in 0) ;; 3) status=3 ;; *) status=1 ;; esac

@@ -3,7 +3,8 @@
 ``python bench/alternatives/dds_hop.py [--n 5000] [--qos keep_all|keep_last] [--executor events|single]``
 starts a ponger process and pings it with pre-serialized nav_msgs/Odometry bytes over raw subscriptions
 (what the lockstep nodes do). Prints one JSON line: round trips, median one-way latency (half the round
-trip), and the CPU time per one-way hop of each process (user + system, from os.times).
+trip), and the CPU time per one-way hop of each process (user + system of all threads, process_time;
+the ponger's from its first ping on).
 Run it under different ROS_AUTOMATIC_DISCOVERY_RANGE / FASTRTPS_DEFAULT_PROFILES_FILE settings to compare
 transports (docs/performance.md, "ROS graph").
 """
@@ -56,20 +57,22 @@ def main() -> int:
     done = Future()
     if a.role == "pong":
         pub = node.create_publisher(Odometry, "/hop/pong", qos)
+        started: list[float] = []  # CPU time at the first ping: discovery and start-up are not counted
 
         def echo(raw: bytes) -> None:
+            if not started:
+                started.append(time.process_time())
             pub.publish(raw)
             if raw[-1] == 1:
                 done.set_result(True)
         node.create_subscription(Odometry, "/hop/ping", echo, qos, raw=True)
         ex = _executor(a.executor)
         ex.add_node(node)
-        c0 = os.times()
         while not done.done():
             ex.spin_until_future_complete(done, timeout_sec=0.5)
-        c1 = os.times()
+        cpu = time.process_time() - started[0]
         time.sleep(0.2)
-        print(json.dumps({"cpu_s": (c1.user - c0.user) + (c1.system - c0.system)}), flush=True)
+        print(json.dumps({"cpu_s": cpu}), flush=True)
         return 0
 
     env = dict(os.environ)
@@ -94,12 +97,12 @@ def main() -> int:
     while pub.get_subscription_count() < 1 or node.count_publishers("/hop/pong") < 1:
         ex.spin_once(timeout_sec=0.05)
     time.sleep(0.5)
-    c0 = os.times()
+    c0 = time.process_time()
     stamps.append(time.perf_counter_ns())
     pub.publish(msg if a.n > 1 else last)
     while not done.done():
         ex.spin_until_future_complete(done, timeout_sec=0.5)
-    c1 = os.times()
+    c1 = time.process_time()
     out = json.loads(pong.communicate(timeout=30)[0].strip().splitlines()[-1])
     rt = np.diff(np.array(stamps)) * 1e-3
     hops = 2 * a.n
@@ -108,7 +111,7 @@ def main() -> int:
         "profiles_file": os.path.basename(os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", "")),
         "qos": a.qos, "executor": a.executor, "round_trips": a.n,
         "one_way_latency_us_median": round(float(np.median(rt)) / 2, 1),
-        "cpu_us_per_hop_ping": round(((c1.user - c0.user) + (c1.system - c0.system)) / hops * 1e6, 1),
+        "cpu_us_per_hop_ping": round((c1 - c0) / hops * 1e6, 1),
         "cpu_us_per_hop_pong": round(out["cpu_s"] / hops * 1e6, 1),
     }))
     return 0

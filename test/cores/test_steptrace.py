@@ -71,3 +71,10 @@ def test_read_trace_rejects_another_file(tmp_path: Path) -> None:
     bad.write_text("a,b\n1,2\n")
     with pytest.raises(ValueError, match=r"x\.csv: header"):
         read_trace(bad)
+
+
+def test_read_trace_names_the_line_of_a_bad_row(tmp_path: Path) -> None:
+    bad = tmp_path / "trace_uuv_plant.csv"
+    bad.write_text("node,event,topic,step,t_ns\nuuv_plant,pub,/uuv/wrench,0,12\nuuv_plant,pub,/uuv/wrench,x,13\n")
+    with pytest.raises(ValueError, match=r"trace_uuv_plant\.csv:3: .*integer step and t_ns"):
+        read_trace(bad)

@@ -340,6 +340,13 @@ def test_killed_recorder_loses_only_what_it_held_in_memory(tmp_path: Path) -> No
                     .read_bytes()]
         assert len(recorder) == 1, recorder
         os.kill(recorder[0], signal.SIGKILL)
+        while True:  # until it is gone (or a zombie): then nothing more reaches the file
+            try:
+                if Path(f"/proc/{recorder[0]}/stat").read_text().split(") ", 1)[1][0] == "Z":
+                    break
+            except OSError:
+                break
+            time.sleep(0.01)
         on_disk = mcap.read_bytes()  # what the killed recorder left
         stdout, _ = proc.communicate(timeout=240)
     finally:
@@ -347,6 +354,7 @@ def test_killed_recorder_loses_only_what_it_held_in_memory(tmp_path: Path) -> No
             proc.kill()
     assert proc.returncode == 1, stdout
     assert "without finalizing the bag: recovering it" in stdout and "recovered " in stdout, stdout
+    assert "uuv_recorder exited with code 137" in stdout, stdout  # SIGKILL
     assert _processes_mentioning(str(out)) == [], "run.sh left processes behind"
     assert (out / "bag.unfinalized").is_dir() and (out / "bag" / "metadata.yaml").is_file()
     _, chunks, footer = complete_prefix(on_disk)
@@ -354,13 +362,13 @@ def test_killed_recorder_loses_only_what_it_held_in_memory(tmp_path: Path) -> No
     counts = _bag_counts(out)  # rosbags reads the recovered bag
     assert len(counts) == 7
     complete = min(counts.values())
-    assert complete >= 3 * 100, counts  # a 1 MiB chunk holds ~200 steps of the 7 topics
+    assert complete >= 3 * 300, counts  # a 1 MiB chunk holds ~350 steps of the 7 topics
     assert max(counts.values()) - complete <= 1, counts  # a chunk may end inside a step
     _assert_prefix_equals_offline(out, complete)
     meta = yaml.safe_load((out / "run.yaml").read_text())
     assert meta["run"]["completed"] is False
     assert f"uuv-bag recover kept {complete} complete steps of 6000" in meta["run"]["stop_reason"]
-    assert meta["run"]["recovered"]["chunks"] >= chunks
+    assert meta["run"]["recovered"]["chunks"] == chunks  # exactly the chunks the killed recorder left
     assert json.loads((out / "metrics.json").read_text())["run"]["stop_reason"] == meta["run"]["stop_reason"]
     assert len(list((out / "figures").glob("*.png"))) == 7
     assert len(read_record(out)) == max(counts.values())

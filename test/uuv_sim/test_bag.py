@@ -219,3 +219,30 @@ def test_writer_rejects_bad_input(tmp_path: Path) -> None:
             writer.write_step(10, **row)
     with pytest.raises(BagError, match="no such bag"):
         read_record(tmp_path / "nothing")
+
+
+def test_recorded_quaternions_are_written_where_they_still_carry_the_angles() -> None:
+    """q_eta / q_true / q_ref go out as recorded (the graph's bits), except a NaN row or a row whose angles
+    were edited since: those are encoded from the angles."""
+    from uuv_common.frames import euler_from_quaternion
+
+    rec = synthetic(6)
+    raw = rec.eta[:, 3:5] + 1e-9  # the plant's own angles; the record holds them as decoded from q
+    q = quaternions_from_euler(raw[:, 0], raw[:, 1])
+    for name, eta in (("q_eta", rec.eta), ("q_true", rec.eta_true), ("q_ref", rec.ref)):
+        eta[:, 3:5] = [euler_from_quaternion(*row) for row in q]
+        getattr(rec, name)[:] = q
+    rec.q_eta[2] = np.nan  # not recorded
+    rec.eta[4, 3] += 0.25  # edited after recording
+    pose = _payloads(rec)["/uuv/measured_pose"][:, 3:7]
+    encoded = quaternions_from_euler(rec.eta[:, 3], rec.eta[:, 4])
+    for k in (0, 1, 3, 5):
+        assert np.array_equal(pose[k], q[k]), k  # the recorded bits, not a re-encoding
+    assert not np.array_equal(encoded[[0, 1, 3, 5]], q[[0, 1, 3, 5]])  # (which would differ)
+    assert np.array_equal(pose[2], encoded[2]) and np.array_equal(pose[4], encoded[4])
+    assert np.allclose(_euler_of(pose[4]), rec.eta[4, 3:5], atol=1e-12, rtol=0)
+    assert np.array_equal(_payloads(rec)["/uuv/reference"][:, 3:7], q)
+
+
+def _euler_of(q: np.ndarray) -> tuple[float, float]:
+    return euler_from_quaternion(*q)

@@ -13,7 +13,7 @@ from rosbags.highlevel import AnyReader
 
 from uuv_sim.bag import BagError, load_bag
 from uuv_sim.cli import bag_main, sim_main
-from uuv_sim.recover import complete_prefix, needs_recovery, recover_bag
+from uuv_sim.recover import complete_prefix, needs_recovery, recover_bag, recover_run_dir
 
 REPO = Path(__file__).resolve().parents[2]
 HELIX = REPO / "config" / "scenarios" / "paper_helix.yaml"
@@ -64,8 +64,11 @@ def test_recover_bag_keeps_every_complete_chunk(run_dir: Path, tmp_path: Path) -
     assert 0 < len(got) < len(original)
     assert got == original[: len(got)]  # the same messages, bytes and log times, in the same order
     assert _qos(tmp_path / "recovered") == qos  # and the QoS the writer offered
-    assert sum(rec.messages.values()) == len(got)
-    assert rec.steps == min(rec.messages.values()) > 500
+    assert sum(rec.messages.values()) == len(got) and not rec.footer
+    per_step: dict[int, set[str]] = {}
+    for topic, t, _ in got:
+        per_step.setdefault(t, set()).add(topic)
+    assert rec.steps == sum(len(v) == 7 for v in per_step.values()) > 500  # the steps with all seven topics
 
 
 def test_nothing_to_recover_before_the_first_chunk(run_dir: Path, tmp_path: Path) -> None:
@@ -92,9 +95,12 @@ def test_recover_run_dir_finishes_the_run_directory(run_dir: Path, tmp_path: Pat
     after = load_bag(out / "bag").record
     n = len(after)
     assert 0 < n < len(before)
-    for name in ("t_ns", "eta", "eta_true", "nu_true", "ref", "eta_hat", "nu_hat", "f", "tau", "q_eta", "q_ref"):
+    for name in ("t_ns", "eta", "eta_true", "nu_true", "ref", "eta_hat", "nu_hat", "f", "tau", "q_eta", "q_true",
+                 "q_ref"):
         a, b = getattr(after, name), getattr(before, name)[:n]
-        assert np.array_equal(a[:-1], b[:-1], equal_nan=True), name  # the last step may be cut inside
+        assert np.array_equal(a[:-1], b[:-1]), name
+        last = ~np.isnan(a[-1]) if a.dtype.kind == "f" else np.ones(a[-1].shape, dtype=bool)
+        assert np.array_equal(a[-1][last], b[-1][last]), name  # the last step may be cut inside: what it has
     meta = yaml.safe_load((out / "run.yaml").read_text())
     reason = meta["run"]["stop_reason"]
     assert meta["run"]["completed"] is False and "uuv-bag recover kept" in reason and "of 2000" in reason
@@ -102,3 +108,35 @@ def test_recover_run_dir_finishes_the_run_directory(run_dir: Path, tmp_path: Pat
     assert json.loads((out / "metrics.json").read_text())["run"]["stop_reason"] == reason
     # a second recovery has nothing to do, and says so
     assert bag_main(["recover", str(out), "--no-figures"]) == 2
+
+
+def test_writer_killed_after_the_footer_keeps_every_step(run_dir: Path, tmp_path: Path) -> None:
+    """Died after closing the MCAP file but before metadata.yaml: every step is back, and the run completed."""
+    out = tmp_path / "run"
+    shutil.copytree(run_dir, out)
+    (out / "bag" / "metadata.yaml").unlink()
+    rec = recover_run_dir(out, figures=False)
+    assert rec.footer and rec.steps == 2000 and rec.bytes_kept < rec.bytes_total  # the footer itself is rewritten
+    meta = yaml.safe_load((out / "run.yaml").read_text())
+    assert meta["run"]["completed"] is True and meta["run"]["stop_reason"] == ""
+    assert _messages(out / "bag") == _messages(run_dir / "bag")
+    info = yaml.safe_load((out / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    custom = info["custom_data"]  # the scenario, seed and step from run.yaml are back in the bag
+    assert custom["uuv_sim.seed"] == str(meta["resolved"]["seed"]) and custom["uuv_sim.dt_ns"] == "10000000"
+
+
+def test_recover_run_dir_refuses_and_leaves_the_directory_as_it_was(run_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    shutil.copytree(run_dir, out)
+    with pytest.raises(BagError, match="nothing to recover: not what a recorder that died leaves"):
+        recover_run_dir(out, figures=False)  # a finalized bag
+    _kill(out / "bag", 0.0001)  # no complete chunk
+    before = sorted(p.name for p in out.iterdir())
+    run_yaml = (out / "run.yaml").read_text()
+    with pytest.raises(BagError, match="no complete chunk"):
+        recover_run_dir(out, figures=False)
+    assert sorted(p.name for p in out.iterdir()) == before and (out / "run.yaml").read_text() == run_yaml
+    (out / "bag.unfinalized").mkdir()  # an earlier recovery's
+    with pytest.raises(BagError, match=r"bag\.unfinalized exists already"):
+        recover_run_dir(out, figures=False)
+    assert not (out / ".bag.recovering").exists()

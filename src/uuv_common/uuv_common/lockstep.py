@@ -573,7 +573,10 @@ class LockstepNode(Node):
         self._announce(event, reason, cause=cause)
         if self.trace is not None:
             self.trace.end(self.inbox.step)
-            self.trace.write(self.trace_file)
+            try:
+                self.trace.write(self.trace_file)
+            except OSError as err:  # a benchmark aid: never the reason a run fails
+                self.get_logger().warning(f"cannot write trace_file {self.trace_file!r}: {err}")
         self.done.set_result(event == "completed")
 
     def fail(self, message: str) -> None:

@@ -1,12 +1,13 @@
-"""Opt-in per-step timing of a graph process (for the benchmarks; pure Python, no rclpy).
+"""Opt-in per-step timing of a graph process, and its analysis (for the benchmarks; no rclpy).
 
 A :class:`StepTrace` notes when each input message of each step was taken and when each output message
 was published, on ``CLOCK_MONOTONIC`` (one clock for all processes of a machine, so a publish in one
 process and the receipt in another can be subtracted), and the process CPU time (user + system) from the
 first step to the end of the run. The nodes keep one when their ``trace_file`` parameter is set and write
-it when they end; ``bench/measure.py graph --trace`` turns the files of all nodes into the per-hop
-latency breakdown of docs/performance.md. Cost when on: one ``time.monotonic_ns()`` and a list append per
-message (about 0.2 us); when off the nodes do not create one.
+it when they end (``scripts/run.sh --trace``); :func:`breakdown` turns the files of all nodes into the
+per-hop latency breakdown of docs/performance.md (``python -m bench.measure graph --trace``). Cost when
+on: a clock read, a stamp parse and a list append per event, about 1 us (about 25 us per step over the five
+processes); when off the nodes do not create one.
 
 File format (CSV, one row per event): ``node,event,topic,step,t_ns`` with event ``recv`` (an input of step
 ``step`` accepted: its callback starts), ``handled`` (that callback returned), ``pub`` (an output of step
@@ -17,11 +18,12 @@ the step reached) and ``peak_rss_kib`` (``t_ns`` is then the process's peak resi
 from __future__ import annotations
 
 import csv
-import os
 import resource
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from uuv_common.ros_conversions import INJECTION, MEASURED_POSE, WRENCH
 
 __all__ = ["TRACE_COLUMNS", "StepTrace", "read_trace"]
 
@@ -29,8 +31,7 @@ TRACE_COLUMNS = ("node", "event", "topic", "step", "t_ns")
 
 
 def _cpu_ns() -> int:
-    t = os.times()
-    return int((t.user + t.system) * 1e9)
+    return time.process_time_ns()  # user + system time of every thread of the process
 
 
 @dataclass
@@ -74,13 +75,23 @@ class StepTrace:
 
 
 def read_trace(path: str | Path) -> list[tuple[str, str, str, int, int]]:
-    """The rows of a trace file as (node, event, topic, step, t_ns)."""
-    with Path(path).open(newline="") as fh:
+    """The rows of a trace file as (node, event, topic, step, t_ns); a malformed one is a ValueError naming
+    the file and the line."""
+    path = Path(path)
+    with path.open(newline="") as fh:
         rows = csv.reader(fh)
-        header = tuple(next(rows))
+        header = tuple(next(rows, ()))
         if header != TRACE_COLUMNS:
             raise ValueError(f"{path}: header {header}: expected {TRACE_COLUMNS}")
-        return [(n, e, t, int(s), int(ns)) for n, e, t, s, ns in rows]
+        out = []
+        for line, row in enumerate(rows, start=2):
+            try:
+                n, e, t, s, ns = row
+                out.append((n, e, t, int(s), int(ns)))
+            except ValueError as err:
+                raise ValueError(f"{path}:{line}: {row!r}: expected {', '.join(TRACE_COLUMNS)} with integer "
+                                 f"step and t_ns ({err})") from None
+        return out
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -89,7 +100,7 @@ def read_trace(path: str | Path) -> list[tuple[str, str, str, int, int]]:
 #: The critical path of step k -> k+1 in the lockstep graph (design section 4), as (label, start, end) with
 #: start/end = (node, event, topic, step offset); "last" = the controller's last input of the step.
 _PLANT, _OBS, _CTRL = "uuv_plant", "uuv_observer", "uuv_controller"
-_POSE, _INJ, _WRENCH = "/uuv/measured_pose", "/uuv/observer/injection", "/uuv/wrench"
+_POSE, _INJ, _WRENCH = MEASURED_POSE, INJECTION, WRENCH
 CRITICAL_PATH: tuple[tuple[str, tuple[str, str, str, int], tuple[str, str, str, int]], ...] = (
     ("pose hop, plant -> observer", (_PLANT, "pub", _POSE, 0), (_OBS, "recv", _POSE, 0)),
     ("observer: pose in -> estimate and injection out", (_OBS, "recv", _POSE, 0), (_OBS, "pub", _INJ, 0)),

@@ -119,8 +119,9 @@ def _payloads(rec: RunRecord) -> dict[str, Array]:
     """The float payload of every topic's message at every step, columns in ``_FIELDS`` order.
 
     The attitudes go out as the record's quaternion columns where it has them (``q_eta``, ``q_true``,
-    ``q_ref``: the offline runner's are the very quaternions the nodes publish), else (None, or a row left
-    NaN, as in a record filled by hand) encoded from its angles."""
+    ``q_ref``: the offline runner's are the very quaternions the nodes publish) where they still carry the
+    row's angles, else (None, a row left NaN as in a record filled by hand, or angles edited since) encoded
+    from its angles."""
     n = len(rec)
     zero = np.zeros((n, 1))
 
@@ -128,7 +129,12 @@ def _payloads(rec: RunRecord) -> dict[str, Array]:
         encoded = quaternions_from_euler(eta[:, 3], eta[:, 4])
         if q is None:
             return encoded
-        return np.where(np.all(np.isfinite(q), axis=1, keepdims=True), q, encoded)  # NaN rows: not recorded
+        # a row's quaternion is used only if it still carries the row's angles (a NaN row was not recorded;
+        # angles edited after the record was made no longer match): else the angles are encoded
+        theta, psi = euler_from_quaternions(q)
+        d_psi = np.abs(np.angle(np.exp(1j * (psi - eta[:, 4]))))
+        same = np.isfinite(theta) & (np.abs(theta - eta[:, 3]) <= 1e-12) & (d_psi <= 1e-12)
+        return np.where(same[:, None], q, encoded)
 
     def odom(eta: Array, q: Array, lin: Array, ang: Array) -> Array:
         return np.hstack([eta[:, :3], q, lin, ang])

@@ -163,7 +163,7 @@ class Recorder(Protocol):
 
 
 class FullRecorder:
-    """Keeps the whole :class:`~uuv_sim.record.RunRecord` of every run (memory: B x N x 41 floats)."""
+    """Keeps the whole :class:`~uuv_sim.record.RunRecord` of every run (memory: B x N x 53 floats)."""
 
     _WIDTHS: ClassVar[dict[str, int]] = {
         "eta": 5, "eta_true": 5, "nu_true": 5, "ref": 8, "eta_hat": 5, "nu_hat": 5, "f": 5, "tau": 3,

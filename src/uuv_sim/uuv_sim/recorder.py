@@ -256,7 +256,10 @@ class RecorderNode(Node):
         self.writer.close()
         if self.trace is not None:
             self.trace.end(self.next_step)
-            self.trace.write(self.trace_file)
+            try:
+                self.trace.write(self.trace_file)
+            except OSError as err:  # a benchmark aid: never the reason a recording fails
+                self.get_logger().warning(f"cannot write trace_file {self.trace_file!r}: {err}")
 
     @property
     def steps(self) -> int:

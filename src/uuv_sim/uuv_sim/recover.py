@@ -8,7 +8,7 @@ file ("File end magic is invalid"). :func:`recover_bag` keeps every complete rec
 section with a footer whose summary offset is 0 (the MCAP specification's "no summary": a reader scans
 the data section), reads that back with rosbags' own MCAP reader and writes a finalized bag of every
 message recovered. The messages the recorder still held in memory (its open chunk, at most ~1 MiB: about
-200 steps of the paper scenario) never reached the disk and cannot be recovered.
+350 steps of the seven topics) never reached the disk and cannot be recovered.
 
 :func:`recover_run_dir` does that for a run directory and then finishes it as the recorder would have:
 ``run.yaml`` (with the stop reason), ``metrics.json`` and ``figures/`` from the recovered bag. The damaged
@@ -40,7 +40,8 @@ _EMPTY_FOOTER = bytes([_FOOTER]) + struct.pack("<Q", 20) + bytes(20) + MCAP_MAGI
 
 @dataclass(frozen=True)
 class Recovery:
-    """What :func:`recover_bag` found and kept."""
+    """What :func:`recover_bag` found and kept. ``footer``: the file was complete up to its footer (the
+    writer died after closing the MCAP file, before writing metadata.yaml)."""
 
     source: Path
     bytes_total: int
@@ -48,12 +49,13 @@ class Recovery:
     chunks: int
     messages: dict[str, int]
     steps: int
+    footer: bool
 
     def report(self) -> str:
-        lost = self.bytes_total - self.bytes_kept
+        tail = ("the file was complete up to its footer" if self.footer else
+                f"{self.bytes_total - self.bytes_kept:,} bytes of a record cut off at the end dropped")
         return (f"{self.source}: kept {self.chunks} complete chunks ({self.bytes_kept:,} of {self.bytes_total:,} "
-                f"bytes; {lost:,} bytes of a record cut off at the end dropped): {sum(self.messages.values()):,} "
-                f"messages, {self.steps} complete steps")
+                f"bytes; {tail}): {sum(self.messages.values()):,} messages, {self.steps} complete steps")
 
 
 def complete_prefix(data: bytes) -> tuple[int, int, bool]:
@@ -80,28 +82,23 @@ def complete_prefix(data: bytes) -> tuple[int, int, bool]:
 
 
 def needs_recovery(bag: Path) -> bool:
-    """True if ``bag`` (a rosbag2 directory) has an MCAP file but cannot be read as a finalized bag."""
-    if not list(bag.glob("*.mcap")):
-        return False
-    try:
-        load_bag(bag)
-    except BagError:
-        return True
-    return False
+    """True if ``bag`` (a rosbag2 directory) is what a writer that died leaves: an MCAP file and no
+    metadata.yaml (rosbags writes metadata.yaml last, when it closes the bag)."""
+    return bool(list(bag.glob("*.mcap"))) and not (bag / "metadata.yaml").exists()
 
 
-def recover_bag(bag: str | Path, out: str | Path) -> Recovery:
-    """Write a finalized bag at ``out`` (must not exist) with every message of ``bag``'s complete chunks."""
-    from rosbags.rosbag2.errors import ReaderError
+def recover_bag(bag: str | Path, out: str | Path, *, custom_data: dict[str, str] | None = None) -> Recovery:
+    """Write a finalized bag at ``out`` (must not exist) with every message of ``bag``'s complete chunks.
+
+    ``out`` is removed again if anything fails (a :class:`BagError` naming the file is raised)."""
     from rosbags.rosbag2.storage_mcap import McapReader
-
 
     bag, out = Path(bag), Path(out)
     files = sorted(bag.glob("*.mcap"))
     if len(files) != 1:
         raise BagError(f"{bag}: expected one .mcap file (what the recorder writes), found {len(files)}")
     data = files[0].read_bytes()
-    end, chunks, _ = complete_prefix(data)
+    end, chunks, footer = complete_prefix(data)
     if chunks == 0:
         raise BagError(f"{files[0]}: nothing to recover: no complete chunk (the recorder died before its first "
                        f"~1 MiB of messages reached the disk; {len(data):,} bytes)")
@@ -112,22 +109,27 @@ def recover_bag(bag: str | Path, out: str | Path) -> Recovery:
         try:
             reader.open()
             conns = [c for c in reader.connections if c.topic in TOPICS]
-            offered = [q for c in conns for q in getattr(c.ext, "offered_qos_profiles", [])[:1]]
+            offered = {str(c.ext.offered_qos_profiles) for c in conns if getattr(c.ext, "offered_qos_profiles", None)}
+            if len(offered) > 1:
+                raise BagError(f"{files[0]}: the topics were recorded with different QoS ({sorted(offered)}); "
+                               "expected the recorder's one QoS on every topic")
+            qos = next((c.ext.offered_qos_profiles[0] for c in conns if getattr(c.ext, "offered_qos_profiles", None)),
+                       None)
             custom = {"uuv_sim.source": "ROS 2 graph (uuv_recorder), recovered by uuv-bag recover",
-                      "uuv_sim.recovered_from": str(files[0])}
-            # the QoS the recorder recorded (the same on every topic), else BagWriter's default
-            with BagWriter(out, custom_data=custom, **({"qos": offered[0]} if offered else {})) as writer:
+                      **(custom_data or {}), "uuv_sim.recovered_from": str(files[0])}
+            with BagWriter(out, custom_data=custom, **({"qos": qos} if qos is not None else {})) as writer:
                 for conn, t_ns, raw in reader.messages(conns):
                     writer.write_raw(conn.topic, t_ns, raw)
                 counts = dict(writer.counts)
-        except ReaderError as err:
+        except Exception as err:  # rosbags' reader errors, decompression, a bad record, a full disk
             shutil.rmtree(out, ignore_errors=True)
-            raise BagError(f"{files[0]}: cannot read the complete chunks back: {err}") from err
+            if isinstance(err, BagError):
+                raise
+            raise BagError(f"{files[0]}: cannot read the complete chunks back: {type(err).__name__}: {err}") from err
         finally:
             reader.close()
-    steps = min(counts.values()) if counts else 0
     return Recovery(source=files[0], bytes_total=len(data), bytes_kept=end, chunks=chunks, messages=counts,
-                    steps=steps)
+                    steps=min(counts.values()) if counts else 0, footer=footer)
 
 
 def recover_run_dir(run_dir: str | Path, *, figures: bool = True) -> Recovery:
@@ -137,25 +139,36 @@ def recover_run_dir(run_dir: str | Path, *, figures: bool = True) -> Recovery:
     from uuv_sim.rundir import metrics_options, read_run_yaml, write_json_atomic
 
     run_dir = Path(run_dir)
-    bag = run_dir / "bag"
-    if not needs_recovery(bag):
-        raise BagError(f"{bag}: nothing to recover (no .mcap file, or a finalized bag that reads back)")
-    staging = run_dir / ".bag.recovering"
-    shutil.rmtree(staging, ignore_errors=True)
-    rec = recover_bag(bag, staging)
-    kept = run_dir / "bag.unfinalized"
+    bag, kept, staging = run_dir / "bag", run_dir / "bag.unfinalized", run_dir / ".bag.recovering"
     if kept.exists():
-        raise BagError(f"{kept} exists already (an earlier recovery?): move it away first")
-    bag.rename(kept)
-    staging.rename(bag)
+        state = "" if bag.exists() else f", and {bag} is missing: an earlier recovery stopped half-way"
+        raise BagError(f"{kept} exists already (an earlier recovery{state}): move it away first")
+    if not needs_recovery(bag):
+        raise BagError(f"{bag}: nothing to recover: not what a recorder that died leaves (an .mcap file without "
+                       "metadata.yaml)")
     meta: dict[str, Any] = read_run_yaml(run_dir) or {}
-    n_steps = int((meta.get("resolved") or {}).get("n_steps") or 0)
-    reason = (f"the recorder died before finalizing the bag; uuv-bag recover kept {rec.steps} complete steps"
-              + (f" of {n_steps}" if n_steps else "") + f" ({rec.chunks} chunks of {rec.source.name})")
+    resolved = meta.get("resolved") or {}
+    scenario = meta.get("scenario") if isinstance(meta.get("scenario"), dict) else {}
+    custom = {k: str(v) for k, v in (("uuv_sim.scenario", scenario.get("name")), ("uuv_sim.seed", resolved.get("seed")),
+                                     ("uuv_sim.dt_ns", resolved.get("dt_ns"))) if v is not None}
+    shutil.rmtree(staging, ignore_errors=True)
+    try:
+        rec = recover_bag(bag, staging, custom_data=custom)
+        bag.rename(kept)
+        staging.rename(bag)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    n_steps = int(resolved.get("n_steps") or 0)
+    completed = bool(rec.footer and n_steps and rec.steps >= n_steps)
+    if completed:
+        reason = ""
+    else:
+        reason = (f"the recorder died before finalizing the bag; uuv-bag recover kept {rec.steps} complete steps"
+                  + (f" of {n_steps}" if n_steps else "") + f" ({rec.chunks} chunks of {rec.source.name})")
     run = meta.setdefault("run", {})
-    run.update({"completed": False, "stop_reason": reason, "steps_recorded": rec.steps, "recovered": {
+    run.update({"completed": completed, "stop_reason": reason, "steps_recorded": rec.steps, "recovered": {
         "from": str(kept), "bytes_kept": rec.bytes_kept, "bytes_total": rec.bytes_total, "chunks": rec.chunks,
-        "messages": rec.messages, "steps": rec.steps}})
+        "footer": rec.footer, "messages": rec.messages, "steps": rec.steps}})
     tmp = run_dir / ".run.yaml.tmp"
     tmp.write_text(yaml.safe_dump(meta, sort_keys=False, width=120), encoding="utf-8")
     tmp.replace(run_dir / "run.yaml")
@@ -166,7 +179,6 @@ def recover_run_dir(run_dir: str | Path, *, figures: bool = True) -> Recovery:
     if figures and len(record):
         from uuv_sim.plots import make_figures
 
-        scenario = meta.get("scenario")
-        name = scenario.get("name", "run") if isinstance(scenario, dict) else "run"
+        name = scenario.get("name", "run")
         make_figures(record, run_dir / "figures", title=f"{name} (ROS 2 graph, recovered)")
     return rec

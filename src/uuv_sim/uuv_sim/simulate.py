@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -34,9 +35,9 @@ from uuv_sim.setup_run import RunSetup, divergence_guard_of, faults_of
 __all__ = ["SimResult", "carried", "measured", "simulate"]
 
 
-def carried(eta: np.ndarray) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+def carried(eta: np.ndarray) -> tuple[np.ndarray, tuple[Any, Any, Any, Any]]:
     """A pose ``eta`` as a subscriber receives it (its attitude decoded from the quaternion the message
-    carries), and that quaternion (x, y, z, w)."""
+    carries), and that quaternion (x, y, z, w): floats for one pose, arrays over the leading axes of a batch."""
     q = quaternion_from_euler(eta[..., 3], eta[..., 4])
     out = eta[..., :5].copy()
     out[..., 3], out[..., 4] = euler_from_quaternion(*q)
