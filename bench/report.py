@@ -322,7 +322,7 @@ OPEN = """## Open: what would meet the missed targets
   regenerated (their last bits change with the math library). Not done in issue 5: it is a rewrite of every
   core and of the batch loop. What it would buy, measured on the plant alone
   (`bench/alternatives/numba_kernel_probe.py`, numba 0.68.1 in a scratch venv, one run of the probe): the
-  plant's RK4 step takes 1.0 us called from Python for one run (the numpy step: ~125 us, core-work table) and
+  plant's RK4 step takes 1.0 us called from Python for one run (the numpy step: about 130 us, core-work table) and
   0.37 us per run-step looped over 1000 runs inside one compiled call. The plant is about a quarter of a
   step's numpy work, so both targets come within reach only with the whole step compiled, the loop
   included: at ~1 us of Python dispatch per compiled call, a step that makes a handful of calls from Python

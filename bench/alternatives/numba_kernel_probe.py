@@ -9,7 +9,7 @@ path would). Nothing imports it; numba is not a dependency of the stack. To reru
     /tmp/nb/bin/python bench/alternatives/numba_kernel_probe.py
 
 It prints the time per plant RK4 step for one run and per run-step for B runs, and compares with the
-shipped numpy plant step (`python -m bench.measure corework`, ~125 us per step for one run).
+shipped numpy plant step (`python -m bench.measure corework`, about 130 us per step for one run).
 """
 import time
 
