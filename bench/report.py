@@ -303,7 +303,7 @@ which numpy runs at libm speed per element, and reads the components `x[..., i]`
 axis leading), then the observer's and plant's right-hand sides and `wrap`; about 2,000 numpy operations
 per step in all, each a full pass over memory. A contiguous component axis (a column-major batch state)
 would make those reads unit-stride but changes which numpy inner loops run, so the batch-equals-single
-bit identity would have to be re-proven; its gain is well under 2x. Reaching 1e6 needs fused per-element
+bit identity would have to be re-proven; not tried (ned_to_body is a tenth of the step). Reaching 1e6 needs fused per-element
 kernels (numba or C), the route of the single-run section."""
 
 CAMPAIGN_NOTES = """The local default is a process pool over batch chunks on every core (no cluster to set up); `--cluster
