@@ -72,6 +72,7 @@ __all__ = [
     "LockstepError",
     "LockstepNode",
     "StepInbox",
+    "decode_status",
     "default_wait_for_subscribers",
     "describe",
     "make_executor",
@@ -119,6 +120,17 @@ EXIT_CONFIG: Final = 2
 EXIT_INTERRUPTED: Final = 130
 #: Rejection reasons of the step inbox that mean "stamped out of step" (vs. "no-fix", "non-finite").
 OUT_OF_STEP: Final = ("stale", "duplicate", "off-grid", "future")
+
+
+def decode_status(data: str) -> dict[str, Any] | None:
+    """A /uuv/status announcement (see the module docstring) as a mapping whose ``node`` and ``event`` are
+    strings; None if it is not one."""
+    try:
+        doc = json.loads(data)
+        doc["node"], doc["event"] = str(doc["node"]), str(doc["event"])
+    except (ValueError, KeyError, TypeError):
+        return None
+    return doc if isinstance(doc, dict) else None
 
 
 def default_wait_for_subscribers(node: str, *, recorder: bool = True) -> list[str]:
@@ -541,12 +553,11 @@ class LockstepNode(Node):
         """Hook: bring :attr:`counters` up to date before an announcement (the plant's channel counts)."""
 
     def _on_status(self, msg: Any) -> None:
-        try:
-            doc = json.loads(msg.data)
-            node, event = str(doc["node"]), str(doc["event"])
-        except (ValueError, KeyError, TypeError):
+        doc = decode_status(msg.data)
+        if doc is None:
             self.get_logger().warning(f"ignored a malformed {STATUS} message: {msg.data[:200]!r}")
             return
+        node, event = doc["node"], doc["event"]
         if node == self.get_name():
             return
         self.reports[node] = doc
@@ -571,12 +582,8 @@ class LockstepNode(Node):
             self.get_logger().warning(f"{event}: {reason}")
         self.wall_end = time.monotonic()
         self._announce(event, reason, cause=cause)
-        if self.trace is not None:
-            self.trace.end(self.inbox.step)
-            try:
-                self.trace.write(self.trace_file)
-            except OSError as err:  # a benchmark aid: never the reason a run fails
-                self.get_logger().warning(f"cannot write trace_file {self.trace_file!r}: {err}")
+        if self.trace is not None and (problem := self.trace.finish(self.inbox.step, self.trace_file)):
+            self.get_logger().warning(problem)
         self.done.set_result(event == "completed")
 
     def fail(self, message: str) -> None:

@@ -61,6 +61,16 @@ class StepTrace:
             self.events.append(("cpu_end", "", step, _cpu_ns()))
             self.events.append(("peak_rss_kib", "", step, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
 
+    def finish(self, step: int, path: str | Path) -> str:
+        """:meth:`end` and :meth:`write`; returns "" or why the file could not be written (tracing is a
+        benchmark aid: it never fails a run)."""
+        self.end(step)
+        try:
+            self.write(path)
+        except OSError as err:
+            return f"cannot write trace_file {str(path)!r}: {err}"
+        return ""
+
     def write(self, path: str | Path) -> Path:
         """Write the CSV (through a temporary file, renamed into place: never half-written)."""
         path = Path(path)

@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-import yaml
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -43,7 +42,14 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 
 from uuv_common import ros_conversions as rc
 from uuv_common.errors import UUVError
-from uuv_common.lockstep import DEFAULT_EXECUTOR, PUBLISHER_OF, describe, make_executor, spin_until_done
+from uuv_common.lockstep import (
+    DEFAULT_EXECUTOR,
+    PUBLISHER_OF,
+    decode_status,
+    describe,
+    make_executor,
+    spin_until_done,
+)
 from uuv_common.steptrace import StepTrace
 from uuv_sim.bag import TOPICS, BagWriter, load_bag
 from uuv_sim.record import RunRecord
@@ -137,12 +143,11 @@ class RecorderNode(Node):
         self.create_timer(0.05, self._check_closing, clock=steady)
 
     def _on_status(self, msg: Any) -> None:
-        try:
-            doc = json.loads(msg.data)
-            node, event = str(doc["node"]), str(doc["event"])
-        except (ValueError, KeyError, TypeError):
+        doc = decode_status(msg.data)
+        if doc is None:
             self.get_logger().warning(f"ignored a malformed {rc.STATUS} message")
             return
+        node, event = doc["node"], doc["event"]
         self.reports[node] = doc
         if event in ("stopped", "failed") and self.end_announced is None:
             self.end_announced = time.monotonic()
@@ -254,12 +259,8 @@ class RecorderNode(Node):
         for k in sorted(self.pending):
             self._write(k)
         self.writer.close()
-        if self.trace is not None:
-            self.trace.end(self.next_step)
-            try:
-                self.trace.write(self.trace_file)
-            except OSError as err:  # a benchmark aid: never the reason a recording fails
-                self.get_logger().warning(f"cannot write trace_file {self.trace_file!r}: {err}")
+        if self.trace is not None and (problem := self.trace.finish(self.next_step, self.trace_file)):
+            self.get_logger().warning(problem)
 
     @property
     def steps(self) -> int:
@@ -288,7 +289,7 @@ class RecorderNode(Node):
 
     def write_run_yaml(self, record: RunRecord | None, *, stop_reason: str = "") -> None:
         """run.yaml: the resolved scenario (uuv_sim.rundir.run_metadata) and what the graph recorded."""
-        from uuv_sim.rundir import run_metadata
+        from uuv_sim.rundir import run_metadata, write_run_yaml
 
         if self.setup is None:
             meta: dict[str, Any] = {"scenario": None}
@@ -299,28 +300,17 @@ class RecorderNode(Node):
             meta = run_metadata(self.setup, SimResult(rec, completed, "" if completed else reason,
                                                       counters=self.counters()))
         meta.setdefault("run", {}).update(self.graph_info())
-        tmp = self.run_dir / ".run.yaml.tmp"
-        tmp.write_text(yaml.safe_dump(meta, sort_keys=False, width=120), encoding="utf-8")
-        tmp.replace(self.run_dir / "run.yaml")
+        write_run_yaml(self.run_dir, meta)
 
 
 def finish_run_dir(node: RecorderNode, *, figures: bool = True) -> dict[str, Any]:
     """After the bag is closed: read it back, update run.yaml, write metrics.json and figures/."""
-    from uuv_sim.metrics import compute_metrics
-    from uuv_sim.rundir import metrics_options, read_run_yaml, write_json_atomic
+    from uuv_sim.rundir import write_results
 
-    contents = load_bag(node.run_dir / "bag")
-    rec = contents.record
+    rec = load_bag(node.run_dir / "bag").record
     node.write_run_yaml(rec, stop_reason=node.stop_reason())
-    window, case, completed, stop_reason = metrics_options(read_run_yaml(node.run_dir))
-    metrics = compute_metrics(rec, window=window, paper_case=case, completed=completed, stop_reason=stop_reason)
-    write_json_atomic(node.run_dir / "metrics.json", metrics)
-    if figures and len(rec):
-        from uuv_sim.plots import make_figures
-
-        title = node.setup.scenario.name + " (ROS 2 graph)" if node.setup is not None else "ROS 2 graph"
-        make_figures(rec, node.run_dir / "figures", title=title)
-    return metrics
+    title = node.setup.scenario.name + " (ROS 2 graph)" if node.setup is not None else "ROS 2 graph"
+    return write_results(node.run_dir, rec, figures=figures and len(rec) > 0, title=title)[0]
 
 
 def main(args: list[str] | None = None) -> int:

@@ -24,8 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from uuv_sim.bag import TOPICS, BagError, BagWriter, load_bag
 
 __all__ = ["MCAP_MAGIC", "Recovery", "complete_prefix", "needs_recovery", "recover_bag", "recover_run_dir"]
@@ -135,8 +133,7 @@ def recover_bag(bag: str | Path, out: str | Path, *, custom_data: dict[str, str]
 def recover_run_dir(run_dir: str | Path, *, figures: bool = True) -> Recovery:
     """Recover ``run_dir/bag`` in place (the damaged one kept as ``bag.unfinalized/``), then write
     run.yaml's stop reason, metrics.json and figures/ from it, as the recorder would have."""
-    from uuv_sim.metrics import compute_metrics
-    from uuv_sim.rundir import metrics_options, read_run_yaml, write_json_atomic
+    from uuv_sim.rundir import read_run_yaml, write_results, write_run_yaml
 
     run_dir = Path(run_dir)
     bag, kept, staging = run_dir / "bag", run_dir / "bag.unfinalized", run_dir / ".bag.recovering"
@@ -169,16 +166,8 @@ def recover_run_dir(run_dir: str | Path, *, figures: bool = True) -> Recovery:
     run.update({"completed": completed, "stop_reason": reason, "steps_recorded": rec.steps, "recovered": {
         "from": str(kept), "bytes_kept": rec.bytes_kept, "bytes_total": rec.bytes_total, "chunks": rec.chunks,
         "footer": rec.footer, "messages": rec.messages, "steps": rec.steps}})
-    tmp = run_dir / ".run.yaml.tmp"
-    tmp.write_text(yaml.safe_dump(meta, sort_keys=False, width=120), encoding="utf-8")
-    tmp.replace(run_dir / "run.yaml")
+    write_run_yaml(run_dir, meta)
     record = load_bag(bag).record
-    window, case, completed, stop_reason = metrics_options(read_run_yaml(run_dir))
-    write_json_atomic(run_dir / "metrics.json", compute_metrics(record, window=window, paper_case=case,
-                                                                completed=completed, stop_reason=stop_reason))
-    if figures and len(record):
-        from uuv_sim.plots import make_figures
-
-        name = scenario.get("name", "run")
-        make_figures(record, run_dir / "figures", title=f"{name} (ROS 2 graph, recovered)")
+    write_results(run_dir, record, figures=figures and len(record) > 0,
+                  title=f"{scenario.get('name', 'run')} (ROS 2 graph, recovered)")
     return rec

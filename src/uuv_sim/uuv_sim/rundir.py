@@ -31,6 +31,7 @@ import yaml
 from uuv_common.errors import UUVError
 from uuv_sim.bag import TOPICS, BagWriter, load_bag
 from uuv_sim.metrics import PaperCase, compute_metrics, paper_case_for
+from uuv_sim.record import RunRecord
 from uuv_sim.setup_run import RunSetup
 from uuv_sim.simulate import SimResult
 
@@ -197,6 +198,29 @@ def write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
+def write_run_yaml(run_dir: Path, meta: dict[str, Any]) -> None:
+    """Write ``run_dir``/run.yaml (key order kept) through a temporary file and an atomic rename."""
+    tmp = run_dir / ".run.yaml.tmp"
+    tmp.write_text(yaml.safe_dump(meta, sort_keys=False, width=120), encoding="utf-8")
+    os.replace(tmp, run_dir / "run.yaml")
+
+
+def write_results(
+    run_dir: Path, record: RunRecord, *, figures: bool, title: str
+) -> tuple[dict[str, Any], list[Path]]:
+    """metrics.json and (``figures``) figures/ of ``run_dir`` from ``record``, the bag as read back, with the
+    window, paper case, completion and stop reason of the run.yaml already written there."""
+    window, case, completed, stop_reason = metrics_options(read_run_yaml(run_dir))
+    metrics = compute_metrics(record, window=window, paper_case=case, completed=completed, stop_reason=stop_reason)
+    write_json_atomic(run_dir / "metrics.json", metrics)
+    figs: list[Path] = []
+    if figures:
+        from uuv_sim.plots import make_figures  # matplotlib only when figures are made
+
+        figs = make_figures(record, run_dir / "figures", title=title)
+    return metrics, figs
+
+
 #: Top-level folders of this repository that a run directory must never be written into.
 _PROTECTED = ("src", "config", "scripts", "test", ".git", ".venv")
 
@@ -243,14 +267,12 @@ def write_run_dir(
     title: str | None = None,
 ) -> RunDir:
     """Write ``out``/run.yaml, bag/, metrics.json and figures/ for a finished (or stopped) run."""
-    from uuv_sim.plots import make_figures  # matplotlib only when figures are made
-
     final = check_out(out, overwrite=overwrite)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial", dir=final.parent))
     try:
         meta = run_metadata(setup, result, wall_time_s=wall_time_s, software=software)
-        (tmp / "run.yaml").write_text(yaml.safe_dump(meta, sort_keys=False, width=120), encoding="utf-8")
+        write_run_yaml(tmp, meta)
         sc = setup.scenario
         custom = {"uuv_sim.scenario": sc.name, "uuv_sim.seed": str(sc.seed), "uuv_sim.dt_ns": str(setup.dt_ns),
                   "uuv_sim.source": "offline runner"}
@@ -259,13 +281,7 @@ def write_run_dir(
         contents = load_bag(tmp / "bag")
         if len(contents.record) != len(result.record):
             raise RunDirError(f"{tmp / 'bag'}: read back {len(contents.record)} steps, wrote {len(result.record)}")
-        window, case, _, _ = metrics_options(meta)
-        metrics = compute_metrics(contents.record, window=window, paper_case=case, completed=result.completed,
-                                  stop_reason=result.stop_reason)
-        write_json_atomic(tmp / "metrics.json", metrics)
-        figs: list[Path] = []
-        if figures:
-            figs = make_figures(contents.record, tmp / "figures", title=title or sc.name)
+        metrics, figs = write_results(tmp, contents.record, figures=figures, title=title or sc.name)
         os.chmod(tmp, 0o755)  # mkdtemp makes it private
         _move_into_place(tmp, final, overwrite=overwrite)
     except BaseException:
