@@ -25,34 +25,43 @@ def measure(kind: str, *args: str) -> dict[str, Any]:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def repeated(kind: str, repeats: int, *args: str, key: str) -> dict[str, Any]:
-    """Median over ``repeats`` fresh processes of every numeric field; ``key`` is the headline figure."""
+def _runs(kind: str, repeats: int, args: tuple[str, ...], key: str) -> list[dict[str, Any]]:
+    """``repeats`` fresh-process measurements, each reported on stderr by its ``key`` figure."""
     runs = []
     for _ in range(repeats):
         runs.append(measure(kind, *args))
-        print(f"  {kind} {' '.join(args)}: {runs[-1][key]:,.1f} {key}", file=sys.stderr, flush=True)
+        value = runs[-1].get(key)
+        shown = f"{value:,.1f}" if isinstance(value, (int, float)) else str(value)
+        print(f"  {kind} {' '.join(args)}: {shown} {key}", file=sys.stderr, flush=True)
+    return runs
+
+
+def _command(kind: str, args: tuple[str, ...]) -> str:
+    return f"python -m bench.measure {kind} {' '.join(args)}".strip()
+
+
+def repeated(kind: str, repeats: int, *args: str, key: str) -> dict[str, Any]:
+    """Median over ``repeats`` fresh processes of every numeric field; ``key`` is the headline figure."""
+    runs = _runs(kind, repeats, args, key)
     out = dict(runs[0])
     for k, v in runs[0].items():
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             out[k] = statistics.median(r[k] for r in runs)
     out["repeats"] = [r[key] for r in runs]
-    out["command"] = f"python -m bench.measure {kind} {' '.join(args)}".strip()
+    out["command"] = _command(kind, args)
     return out
 
 
 def median_run(kind: str, repeats: int, *args: str, key: str = "real_time_factor") -> dict[str, Any]:
     """The repeat whose ``key`` is the median of ``repeats`` fresh runs (nested figures such as a trace
     breakdown cannot be median-ed field by field), with every repeat's ``key``."""
-    runs = []
-    for _ in range(repeats):
-        runs.append(measure(kind, *args))
-        print(f"  {kind} {' '.join(args)}: {runs[-1].get(key)} {key}", file=sys.stderr, flush=True)
+    runs = _runs(kind, repeats, args, key)
     ok = [r for r in runs if r.get(key) is not None]
     if not ok:
         raise SystemExit(f"bench: {kind} {' '.join(args)} gave no {key}: {runs[-1].get('tail', '')}")
     out = dict(sorted(ok, key=lambda r: r[key])[len(ok) // 2])
     out["repeats"] = [r.get(key) for r in runs]
-    out["command"] = f"python -m bench.measure {kind} {' '.join(args)}".strip()
+    out["command"] = _command(kind, args)
     return out
 
 
