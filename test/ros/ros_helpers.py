@@ -43,3 +43,20 @@ def spin_until(executor: Any, predicate: Any, timeout_s: float) -> bool:
             return False
         executor.spin_once(timeout_sec=0.05)
     return True
+
+
+def bag_counts(out: Path) -> dict[str, int]:
+    """Messages per topic of ``out``/bag, read with rosbags (so the bag is finalized: metadata and index)."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out / "bag"]) as reader:
+        return {c.topic: c.msgcount for c in reader.connections}
+
+
+def as_received(record: Any) -> Any:
+    """An offline record's estimate as a subscriber of /uuv/estimate sees it: ``eta_hat``'s angles through
+    the message's quaternion (the offline record keeps the observer's raw angles). Changes ``record``."""
+    from uuv_common.frames import through_quaternion
+
+    record.eta_hat[:, 3:5] = [through_quaternion(th, ps) for th, ps in record.eta_hat[:, 3:5]]
+    return record

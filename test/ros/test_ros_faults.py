@@ -14,10 +14,9 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from ros_helpers import SCENARIO, spin_until
+from ros_helpers import SCENARIO, as_received, bag_counts, spin_until
 
 from uuv_common import ros_conversions as rc
-from uuv_common.frames import through_quaternion
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -71,16 +70,8 @@ def offline(setup: Any) -> Any:
     from uuv_sim.simulate import simulate
 
     result = simulate(setup)
-    # eta_hat crosses /uuv/estimate as a quaternion; the offline record keeps the observer's raw angles
-    result.record.eta_hat[:, 3:5] = [through_quaternion(th, ps) for th, ps in result.record.eta_hat[:, 3:5]]
+    as_received(result.record)
     return result
-
-
-def bag_counts(out: Path) -> dict[str, int]:
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([out / "bag"]) as reader:  # finalized: metadata and index written
-        return {c.topic: c.msgcount for c in reader.connections}
 
 
 def assert_same_record(out: Path, want: Any) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from ros_helpers import REPO, domain_id
+from ros_helpers import REPO, as_received, bag_counts, domain_id
 
 from uuv_common.frames import BODY_FRAME, WORLD_FRAME
 
@@ -109,7 +109,6 @@ def test_bag_metadata_is_complete(run_dir: tuple[Path, str]) -> None:
 
 def test_recorded_graph_equals_offline_runner(run_dir: tuple[Path, str]) -> None:
     """The bag read back equals simulate()'s record bit for bit (eta_hat's angles after one quaternion trip)."""
-    from uuv_common.frames import through_quaternion
     from uuv_sim.bag import read_record
     from uuv_sim.ros_params import load_setup
     from uuv_sim.simulate import simulate
@@ -118,7 +117,7 @@ def test_recorded_graph_equals_offline_runner(run_dir: tuple[Path, str]) -> None
     graph = read_record(out)
     setup = load_setup(REPO / "config" / "scenarios" / "paper_helix.yaml", {"sim.duration": DURATION_S})
     rec = simulate(setup).record
-    rec.eta_hat[:, 3:5] = [through_quaternion(th, ps) for th, ps in rec.eta_hat[:, 3:5]]
+    as_received(rec)
     for name in ("t_ns", "eta", "eta_true", "nu_true", "ref", "eta_hat", "nu_hat", "f", "tau", "q_eta", "q_true",
                  "q_ref"):
         np.testing.assert_array_equal(getattr(graph, name), getattr(rec, name), err_msg=name)
@@ -177,22 +176,10 @@ def _processes_mentioning(text: str) -> list[int]:
 @pytest.mark.timeout(300)
 def test_sigint_stops_every_process_and_leaves_a_readable_bag(tmp_path: Path) -> None:
     import signal
-    import time
-
-    from rosbags.highlevel import AnyReader
 
     out = tmp_path / "interrupted"
-    env = {**os.environ, "UUV_ROS_DOMAIN_ID": str(domain_id(DOMAIN_OFFSET + 1)), "UUV_RUN_PYTHON": sys.executable}
-    proc = subprocess.Popen(["bash", str(REPO / "scripts" / "run.sh"), "--duration", "600", "--out", str(out)],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = _start_run(out, DOMAIN_OFFSET + 1, settle_s=8.0)
     try:
-        deadline = time.monotonic() + 120
-        log = out / "logs" / "uuv_recorder.log"
-        while not (log.exists() and "recording to" in log.read_text()):
-            assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
-            assert time.monotonic() < deadline, "the recorder did not start"
-            time.sleep(0.2)
-        time.sleep(8.0)  # discovery, then a few seconds of stepping
         proc.send_signal(signal.SIGINT)
         stdout, _ = proc.communicate(timeout=120)
     finally:
@@ -200,8 +187,7 @@ def test_sigint_stops_every_process_and_leaves_a_readable_bag(tmp_path: Path) ->
             proc.kill()
     assert proc.returncode == 130, stdout
     assert _processes_mentioning(str(out)) == [], "run.sh left processes behind"
-    with AnyReader([out / "bag"]) as reader:  # finalized: metadata and index written
-        counts = {c.topic: c.msgcount for c in reader.connections}
+    counts = bag_counts(out)  # finalized: metadata and index written
     assert len(counts) == 7
     assert min(counts.values()) > 10 and max(counts.values()) - min(counts.values()) <= 1, counts
     meta = yaml.safe_load((out / "run.yaml").read_text())
@@ -209,8 +195,9 @@ def test_sigint_stops_every_process_and_leaves_a_readable_bag(tmp_path: Path) ->
     assert (out / "metrics.json").is_file()
 
 
-def _start_run(out: Path, offset: int, *extra: str) -> subprocess.Popen[str]:
-    """scripts/run.sh on a long helix run in the background, once its recorder records and the graph steps."""
+def _start_run(out: Path, offset: int, *extra: str, settle_s: float = 6.0) -> subprocess.Popen[str]:
+    """scripts/run.sh on a long helix run in the background, once its recorder records and the graph has
+    stepped for about ``settle_s`` (discovery included)."""
     import time
 
     env = {**os.environ, "UUV_ROS_DOMAIN_ID": str(domain_id(offset)), "UUV_RUN_PYTHON": sys.executable}
@@ -222,20 +209,12 @@ def _start_run(out: Path, offset: int, *extra: str) -> subprocess.Popen[str]:
         assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
         assert time.monotonic() < deadline, "the recorder did not start"
         time.sleep(0.2)
-    time.sleep(6.0)  # discovery, then a few seconds of stepping
+    time.sleep(settle_s)  # discovery, then a few seconds of stepping
     return proc
-
-
-def _bag_counts(out: Path) -> dict[str, int]:
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([out / "bag"]) as reader:  # finalized: metadata and index written
-        return {c.topic: c.msgcount for c in reader.connections}
 
 
 def _assert_prefix_equals_offline(out: Path, complete: int) -> None:
     """Every step the graph completed before the fault is in the bag, bit for bit the offline runner's."""
-    from uuv_common.frames import through_quaternion
     from uuv_sim.bag import read_record
     from uuv_sim.ros_params import load_setup
     from uuv_sim.simulate import simulate
@@ -243,7 +222,7 @@ def _assert_prefix_equals_offline(out: Path, complete: int) -> None:
     graph = read_record(out)
     setup = load_setup(REPO / "config" / "scenarios" / "paper_helix.yaml", {"sim.duration": 600.0})
     rec = simulate(setup, n_steps=complete).record
-    rec.eta_hat[:, 3:5] = [through_quaternion(th, ps) for th, ps in rec.eta_hat[:, 3:5]]
+    as_received(rec)
     for name in ("t_ns", "eta", "eta_true", "nu_true", "ref", "eta_hat", "nu_hat", "f", "tau"):
         np.testing.assert_array_equal(getattr(graph, name)[:complete], getattr(rec, name), err_msg=name)
 
@@ -263,7 +242,7 @@ def test_sigterm_stops_every_process_and_keeps_every_recorded_message(tmp_path: 
     assert proc.returncode == 143, stdout
     assert "interrupted (SIGTERM)" in stdout
     assert _processes_mentioning(str(out)) == [], "run.sh left processes behind"
-    counts = _bag_counts(out)
+    counts = bag_counts(out)
     assert len(counts) == 7 and min(counts.values()) > 50, counts
     assert max(counts.values()) - min(counts.values()) <= 1, counts  # at most the step in flight is partial
     meta = yaml.safe_load((out / "run.yaml").read_text())
@@ -306,7 +285,7 @@ def test_killed_node_is_named_and_the_run_ends_cleanly(tmp_path: Path) -> None:
     assert nodes["uuv_plant"]["event"] == "failed"
     assert nodes.get("uuv_observer", {}).get("event") in (None, "waiting")  # killed: it never announced an end
     assert {nodes[n]["event"] for n in ("uuv_controller", "uuv_reference")} == {"ended"}
-    counts = _bag_counts(out)
+    counts = bag_counts(out)
     k = counts["/clock"] - 1  # the plant published steps 0..k; the controller never got the step-k estimate
     assert k > 50
     assert counts["/uuv/wrench"] == k, counts
@@ -359,7 +338,7 @@ def test_killed_recorder_loses_only_what_it_held_in_memory(tmp_path: Path) -> No
     assert (out / "bag.unfinalized").is_dir() and (out / "bag" / "metadata.yaml").is_file()
     _, chunks, footer = complete_prefix(on_disk)
     assert chunks >= 3 and not footer
-    counts = _bag_counts(out)  # rosbags reads the recovered bag
+    counts = bag_counts(out)  # rosbags reads the recovered bag
     assert len(counts) == 7
     complete = min(counts.values())
     assert complete >= 3 * 300, counts  # a 1 MiB chunk holds ~350 steps of the 7 topics
